@@ -1,0 +1,5 @@
+"""`python -m hpsjax` is the `hpsjax` command."""
+
+from hpsjax.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,462 @@
+"""Nitrogen: equations of state, heat capacity and the energy equation of a gas spring.
+
+Everything is on a mass basis in SI units: temperature `T` in K, specific volume `v` in m^3/kg, pressure in Pa,
+energies in J/kg.
+
+The real-gas model is the Benedict-Webb-Rubin (BWR) equation (Els 2006, Eq. 2-5; van der Westhuizen & Els 2015):
+
+    P = RT/v + (B0 R T - A0 - C0/T^2)/v^2 + (b R T - a)/v^3 + a alpha/v^6
+        + c (1 + gamma/v^2) exp(-gamma/v^2) / (v^3 T^2)
+
+It is derived here from one Helmholtz free energy a(T, v) = a_ideal(T, v) + a_residual(T, v), so that pressure,
+(dP/dT)_v and c_v are thermodynamically consistent:
+
+    P = -(da/dv)_T,    c_v = -T (d^2 a/dT^2)_v.
+
+The hot paths use the closed forms of these derivatives (`bwr_pressure`, `bwr_dpdt`, `bwr_cv`); the tests check
+them against JAX autodiff of `helmholtz_energy`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from hpsjax._checks import check_choice, check_positive, check_range
+
+MOLAR_MASS = 28.0134  # kg/kmol, nitrogen (Span et al. 2000)
+UNIVERSAL_GAS_CONSTANT = 8314.462618  # J/(kmol K), CODATA 2018
+GAS_CONSTANT = UNIVERSAL_GAS_CONSTANT / MOLAR_MASS  # J/(kg K), 296.80 for nitrogen
+STANDARD_ATMOSPHERE = 101325.0  # Pa
+
+
+class BWRConstants(NamedTuple):
+    """BWR constants on a molar basis, units kPa, m^3/kmol, K (the units of Cengel & Boles, Table 3-4)."""
+
+    A0: float  # kPa (m^3/kmol)^2
+    B0: float  # m^3/kmol
+    C0: float  # kPa K^2 (m^3/kmol)^2
+    a: float  # kPa (m^3/kmol)^3
+    b: float  # (m^3/kmol)^2
+    c: float  # kPa K^2 (m^3/kmol)^3
+    alpha: float  # (m^3/kmol)^3
+    gamma: float  # (m^3/kmol)^2
+    source: str
+
+
+_ATM = 101.325  # kPa per atm; L/mol equals m^3/kmol, so only the pressure unit changes
+
+# Handbook set (Perry's Chemical Engineers' Handbook style tables; atm, L, mol, K), converted to kPa.
+BWR_HANDBOOK = BWRConstants(
+    A0=1.19250 * _ATM,
+    B0=0.0458000,
+    C0=5.88907e3 * _ATM,
+    a=1.49e-2 * _ATM,
+    b=1.98154e-3,
+    c=5.48064e2 * _ATM,
+    alpha=2.91545e-4,
+    gamma=7.5e-3,
+    source="handbook set (Perry-style BWR table), atm-L-mol-K converted to kPa-m^3-kmol-K",
+)
+
+# Cooper & Goldfrank (1967), Hydrocarbon Processing 46(12):141, as printed in Cengel & Boles, Table 3-4.
+BWR_COOPER_GOLDFRANK = BWRConstants(
+    A0=106.73,
+    B0=0.04074,
+    C0=8.164e5,
+    a=2.54,
+    b=0.002328,
+    c=7.379e4,
+    alpha=1.272e-4,
+    gamma=0.0053,
+    source="Cooper & Goldfrank (1967), via Cengel & Boles Table 3-4",
+)
+
+# The default set was chosen by measured accuracy against CoolProp's reference EOS (Span et al. 2000); see the
+# README ("Choice of BWR constants") and tests/test_gas.py.
+DEFAULT_BWR = BWR_HANDBOOK
+
+# Ideal-gas isobaric heat capacity of nitrogen, Jacobsen & Stewart (1973) / NBS form:
+#   c_p0/R = N1/T^3 + N2/T^2 + N3/T + N4 + N5 T + N6 T^2 + N7 T^3 + N8 u^2 e^u/(e^u - 1)^2,  u = N9/T.
+_CP0 = (
+    -735.210401157252,
+    34.2239980411978,
+    -0.557648284567620,
+    3.50404228308756,
+    -1.73390185081005e-5,
+    1.74650849766463e-8,
+    -3.56892033544348e-12,
+    1.00538722808834,
+    3353.4061,
+)
+
+
+def _check_state(T, v) -> None:
+    check_positive("temperature", T, "K")
+    check_positive("specific_volume", v, "m^3/kg")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Ideal-gas part
+
+
+def ideal_cv(T):
+    """Ideal-gas isochoric heat capacity c_v0(T) = c_p0(T) - R of nitrogen, J/(kg K).
+
+    Jacobsen & Stewart (1973), J. Phys. Chem. Ref. Data 2, 757 (the NBS correlation). Valid 60-2000 K.
+
+    Args:
+        T: temperature, K (any shape).
+    """
+    check_positive("temperature", T, "K")
+    return ideal_cv_unchecked(jnp.asarray(T))
+
+
+def _ideal_helmholtz(T, v):
+    """a_ideal(T, v) = R [F1(T) - T F2(T) - T ln v], with F1' = c_v0/R and F2' = c_v0/(R T); J/kg.
+
+    The additive constant and the term linear in T are arbitrary (they fix the reference of u and s) and do not
+    enter P or c_v.
+    """
+    n1, n2, n3, n4, n5, n6, n7, n8, n9 = _CP0
+    u = n9 / T
+    f1 = (
+        -n1 / (2 * T**2) - n2 / T + n3 * jnp.log(T) + (n4 - 1.0) * T
+        + n5 * T**2 / 2 + n6 * T**3 / 3 + n7 * T**4 / 4 + n8 * n9 / jnp.expm1(u)
+    )
+    f2 = (
+        -n1 / (3 * T**3) - n2 / (2 * T**2) - n3 / T + (n4 - 1.0) * jnp.log(T)
+        + n5 * T + n6 * T**2 / 2 + n7 * T**3 / 3 + n8 * (u / jnp.expm1(u) - jnp.log(-jnp.expm1(-u)))
+    )
+    return GAS_CONSTANT * (f1 - T * f2 - T * jnp.log(v))
+
+
+def ideal_pressure(T, v):
+    """Ideal-gas pressure P = R T / v, Pa.
+
+    Args:
+        T: temperature, K.
+        v: specific volume, m^3/kg (broadcasts with T).
+    """
+    _check_state(T, v)
+    return GAS_CONSTANT * jnp.asarray(T) / jnp.asarray(v)
+
+
+def ideal_gamma(T):
+    """Ratio of specific heats c_p0/c_v0 of ideal-gas nitrogen at temperature T (1.40 at 293 K)."""
+    cv0 = ideal_cv(T)
+    return (cv0 + GAS_CONSTANT) / cv0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# BWR real gas: residual Helmholtz energy and its closed-form derivatives
+
+
+def _molar(constants: BWRConstants):
+    """BWR constants with the gas constant, in kPa-m^3-kmol-K units."""
+    return constants, UNIVERSAL_GAS_CONSTANT / 1000.0  # kPa m^3/(kmol K)
+
+
+def _residual_helmholtz(T, v, constants: BWRConstants):
+    """a_res(T, v) = int_0^rho (P - rho R T)/rho^2 drho of the BWR equation, J/kg.
+
+    With molar density rho = 1/(M v) (kmol/m^3):
+        a_res = (B0 R T - A0 - C0/T^2) rho + (b R T - a) rho^2/2 + a alpha rho^5/5
+                + c/(gamma T^2) [1 - (1 + gamma rho^2/2) exp(-gamma rho^2)]
+    """
+    k, ru = _molar(constants)
+    rho = 1.0 / (MOLAR_MASS * v)  # kmol/m^3
+    g = k.gamma * rho**2
+    molar = (
+        (k.B0 * ru * T - k.A0 - k.C0 / T**2) * rho
+        + (k.b * ru * T - k.a) * rho**2 / 2
+        + k.a * k.alpha * rho**5 / 5
+        + k.c / (k.gamma * T**2) * (-jnp.expm1(-g) - g / 2 * jnp.exp(-g))
+    )
+    return molar * 1000.0 / MOLAR_MASS  # kJ/kmol -> J/kg
+
+
+def helmholtz_energy(T, v, constants: BWRConstants = DEFAULT_BWR):
+    """Specific Helmholtz free energy of BWR nitrogen, a = a_ideal + a_residual, J/kg (arbitrary reference).
+
+    Args:
+        T: temperature, K.
+        v: specific volume, m^3/kg.
+        constants: BWR constant set.
+    """
+    _check_state(T, v)
+    T, v = jnp.asarray(T), jnp.asarray(v)
+    return _ideal_helmholtz(T, v) + _residual_helmholtz(T, v, constants)
+
+
+def _bwr_pressure(T, v, k: BWRConstants):
+    _, ru = _molar(k)
+    rho = 1.0 / (MOLAR_MASS * v)
+    e = jnp.exp(-k.gamma * rho**2)
+    molar_residual = (
+        (k.B0 * ru * T - k.A0 - k.C0 / T**2) * rho**2
+        + (k.b * ru * T - k.a) * rho**3
+        + k.a * k.alpha * rho**6
+        + k.c * rho**3 / T**2 * (1 + k.gamma * rho**2) * e
+    )
+    return GAS_CONSTANT * T / v + 1000.0 * molar_residual
+
+
+def _bwr_dpdt(T, v, k: BWRConstants):
+    _, ru = _molar(k)
+    rho = 1.0 / (MOLAR_MASS * v)
+    e = jnp.exp(-k.gamma * rho**2)
+    molar_residual = (
+        (k.B0 * ru + 2 * k.C0 / T**3) * rho**2
+        + k.b * ru * rho**3
+        - 2 * k.c * rho**3 / T**3 * (1 + k.gamma * rho**2) * e
+    )
+    return GAS_CONSTANT / v + 1000.0 * molar_residual
+
+
+def _bwr_cv_residual(T, v, k: BWRConstants):
+    rho = 1.0 / (MOLAR_MASS * v)
+    g = k.gamma * rho**2
+    molar = 6 / T**3 * (k.C0 * rho - k.c / k.gamma * (-jnp.expm1(-g) - g / 2 * jnp.exp(-g)))
+    return molar * 1000.0 / MOLAR_MASS
+
+
+def bwr_pressure(T, v, constants: BWRConstants = DEFAULT_BWR):
+    """BWR pressure of nitrogen, Pa (closed form of P = -(da/dv)_T).
+
+    Args:
+        T: temperature, K.
+        v: specific volume, m^3/kg (broadcasts with T).
+        constants: BWR constant set (default `DEFAULT_BWR`).
+    """
+    _check_state(T, v)
+    return _bwr_pressure(jnp.asarray(T), jnp.asarray(v), constants)
+
+
+def bwr_dpdt(T, v, constants: BWRConstants = DEFAULT_BWR):
+    """(dP/dT)_v of BWR nitrogen, Pa/K (closed form).
+
+    (dP/dT)_v = R/v + [(B0 R + 2 C0/T^3) rho^2 + b R rho^3 - 2 c rho^3 (1 + gamma rho^2) exp(-gamma rho^2)/T^3]
+    """
+    _check_state(T, v)
+    return _bwr_dpdt(jnp.asarray(T), jnp.asarray(v), constants)
+
+
+def bwr_cv(T, v, constants: BWRConstants = DEFAULT_BWR):
+    """Real-gas isochoric heat capacity of BWR nitrogen, J/(kg K) (closed form of -T d^2a/dT^2).
+
+    c_v = c_v0(T) + (6/T^3) [C0 rho - (c/gamma)(1 - (1 + gamma rho^2/2) exp(-gamma rho^2))]   (molar, then /M)
+    """
+    _check_state(T, v)
+    T, v = jnp.asarray(T), jnp.asarray(v)
+    return ideal_cv(T) + _bwr_cv_residual(T, v, constants)
+
+
+def bwr_internal_energy(T, v, constants: BWRConstants = DEFAULT_BWR):
+    """Specific internal energy u = a - T (da/dT)_v of BWR nitrogen, J/kg (arbitrary reference)."""
+    _check_state(T, v)
+    T, v = jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float)
+
+    def a(t):
+        return _ideal_helmholtz(t, v) + _residual_helmholtz(t, v, constants)
+
+    a_val, dadt = jax.jvp(a, (T,), (jnp.ones_like(T),))
+    return a_val - T * dadt
+
+
+def _ideal_internal_energy(T):
+    """Specific internal energy of the thermally perfect ideal gas, u0(T) = a - T da/dT, J/kg."""
+    v = jnp.ones_like(T)
+    a_val, dadt = jax.jvp(lambda t: _ideal_helmholtz(t, v), (T,), (jnp.ones_like(T),))
+    return a_val - T * dadt
+
+
+def _specific_volume_at(T, P, constants: BWRConstants):
+    """Specific volume with P_bwr(T, v) = P, by Newton iteration in log v from the ideal-gas guess."""
+
+    def residual(log_v):
+        return jnp.log(_bwr_pressure(T, jnp.exp(log_v), constants) / P)
+
+    def newton(f, log_v0):
+        def body(_, log_v):
+            r, dr = jax.jvp(f, (log_v,), (jnp.ones_like(log_v),))
+            return log_v - r / dr
+
+        return jax.lax.fori_loop(0, 40, body, log_v0)
+
+    log_v0 = jnp.log(GAS_CONSTANT * T / P)
+    log_v = jax.lax.custom_root(residual, log_v0, newton, lambda g, y: y / g(1.0))
+    return jnp.exp(log_v)
+
+
+def bwr_specific_volume(T, P, constants: BWRConstants = DEFAULT_BWR):
+    """Specific volume of BWR nitrogen at temperature T (K) and pressure P (Pa), m^3/kg.
+
+    Solved by Newton's method; differentiable by the implicit-function theorem (`jax.lax.custom_root`).
+    Nitrogen is supercritical above 126.2 K, where the BWR isotherm is monotone, so the root is unique.
+    """
+    check_positive("temperature", T, "K")
+    check_positive("pressure", P, "Pa")
+    T, P = jnp.broadcast_arrays(jnp.asarray(T, dtype=float), jnp.asarray(P, dtype=float))
+    return jnp.vectorize(lambda t, p: _specific_volume_at(t, p, constants))(T, P)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The five gas-spring models behind one interface
+
+GAS_MODELS = ("ideal-isothermal", "ideal-adiabatic", "ideal-ee", "bwr", "bwr-ee")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class GasModel:
+    """A gas-spring model selected by name, with its thermal parameters.
+
+    The gas state is (mass m in kg, volume V in m^3, temperature T in K). All models give P(m, V, T); the
+    temperature rate is zero for the isothermal models (`ideal-isothermal`, `bwr`: T stays at the ambient
+    temperature), the polytropic law for `ideal-adiabatic`, dT/dt = -(n - 1) T (dV/dt)/V, i.e. P V^n constant
+    from the initial state, and the energy equation for the `-ee` models (Els 2006, Eq. 2-6):
+
+        dT/dt = (T_a - T)/tau - (T/c_v) (dP/dT)_v dv/dt,      v = V/m,
+
+    with c_v = c_v0(T) and (dP/dT)_v = R/v for `ideal-ee`, and the BWR forms for `bwr-ee`. The first term is
+    Newtonian heat transfer to the accumulator wall at T_a with thermal time constant tau = m c_v/(h A).
+
+    Attributes:
+        name: one of `GAS_MODELS` (static).
+        thermal_time_constant: tau, s (Els 1993: about 6 s for the 4S4 accumulators).
+        ambient_temperature: wall and charging temperature T_a, K.
+        polytropic_exponent: n for `ideal-adiabatic`; `None` takes c_p0/c_v0 at T_a (1.40).
+        constants: BWR constant set (static).
+    """
+
+    name: str = dataclasses.field(default="bwr-ee", metadata=dict(static=True))
+    thermal_time_constant: float = 6.0  # s
+    ambient_temperature: float = 293.15  # K
+    polytropic_exponent: float | None = None  # (dimensionless)
+    constants: BWRConstants = dataclasses.field(default=DEFAULT_BWR, metadata=dict(static=True))
+
+    def __post_init__(self):
+        check_choice("gas_model", self.name, GAS_MODELS)
+        check_positive("thermal_time_constant", self.thermal_time_constant, "s")
+        check_range("ambient_temperature", self.ambient_temperature, "K", lower=150.0, upper=600.0)
+        if self.polytropic_exponent is not None:
+            check_range("polytropic_exponent", self.polytropic_exponent, "(dimensionless)", lower=1.0,
+                        upper=2.0, lower_inclusive=True)
+
+    @property
+    def is_real_gas(self) -> bool:
+        return self.name.startswith("bwr")
+
+    @property
+    def has_energy_equation(self) -> bool:
+        return self.name.endswith("-ee")
+
+    @property
+    def is_isothermal(self) -> bool:
+        return self.name in ("ideal-isothermal", "bwr")
+
+    def exponent(self):
+        """Polytropic exponent n of `ideal-adiabatic` (defaults to the ratio of specific heats at T_a)."""
+        if self.polytropic_exponent is not None:
+            return self.polytropic_exponent
+        return ideal_gamma(self.ambient_temperature)
+
+    def pressure(self, mass, volume, temperature):
+        """Gas pressure P(m, V, T), Pa. The isothermal models ignore T and use the ambient temperature."""
+        T = self.ambient_temperature if self.is_isothermal else temperature
+        v = volume / mass
+        if self.is_real_gas:
+            return _bwr_pressure(T, v, self.constants)
+        return GAS_CONSTANT * T / v
+
+    def temperature_rate(self, mass, volume, temperature, volume_rate):
+        """dT/dt of the gas, K/s, for a volume rate dV/dt (m^3/s)."""
+        if self.is_isothermal:
+            return jnp.zeros_like(jnp.asarray(volume_rate * temperature))
+        if self.name == "ideal-adiabatic":
+            return -(self.exponent() - 1.0) * temperature * volume_rate / volume
+        v = volume / mass
+        v_rate = volume_rate / mass
+        if self.is_real_gas:
+            cv = ideal_cv_unchecked(temperature) + _bwr_cv_residual(temperature, v, self.constants)
+            dpdt = _bwr_dpdt(temperature, v, self.constants)
+        else:
+            cv = ideal_cv_unchecked(temperature)
+            dpdt = GAS_CONSTANT / v
+        heat = (self.ambient_temperature - temperature) / self.thermal_time_constant
+        return heat - temperature / cv * dpdt * v_rate
+
+    def heat_flow(self, mass, volume, temperature):
+        """Heat flow from the wall into the gas, W: m c_v (T_a - T)/tau for the `-ee` models, else 0.
+
+        For the isothermal and polytropic models the heat exchanged is implicit in the process; see
+        `stored_energy`.
+        """
+        if not self.has_energy_equation:
+            return jnp.zeros_like(jnp.asarray(volume * temperature))
+        v = volume / mass
+        cv = ideal_cv_unchecked(temperature)
+        if self.is_real_gas:
+            cv = cv + _bwr_cv_residual(temperature, v, self.constants)
+        return mass * cv * (self.ambient_temperature - temperature) / self.thermal_time_constant
+
+    def stored_energy(self, mass, volume, temperature):
+        """Energy function E of the gas charge, J, with dE/dt = -P dV/dt + heat_flow (arbitrary reference).
+
+        Internal energy m u for the `-ee` models; m R T/(n - 1) for the polytropic model; the Helmholtz free energy
+        m a(T_a, v) for the isothermal models (work at constant temperature changes a, not u).
+        """
+        v = volume / mass
+        if self.is_isothermal:
+            T = self.ambient_temperature
+            if self.is_real_gas:
+                return mass * _residual_helmholtz(T, v, self.constants) - mass * GAS_CONSTANT * T * jnp.log(v)
+            return -mass * GAS_CONSTANT * T * jnp.log(v)
+        if self.name == "ideal-adiabatic":
+            return mass * GAS_CONSTANT * temperature / (self.exponent() - 1.0)
+        if self.is_real_gas:
+            return mass * bwr_internal_energy(temperature, v, self.constants)
+        return mass * _ideal_internal_energy(jnp.asarray(temperature, dtype=float))
+
+    def specific_volume(self, pressure, temperature=None):
+        """Specific volume at pressure P (Pa) and temperature T (K; default ambient), m^3/kg."""
+        T = self.ambient_temperature if temperature is None else temperature
+        if self.is_real_gas:
+            return jnp.vectorize(lambda t, p: _specific_volume_at(t, p, self.constants))(
+                jnp.asarray(T, dtype=float), jnp.asarray(pressure, dtype=float))
+        return GAS_CONSTANT * T / pressure
+
+    def charge_mass(self, static_pressure, static_volume):
+        """Gas mass m = V_s / v(T_a, P_s) of a charge with gas volume V_s (m^3) at pressure P_s (Pa), kg.
+
+        Differentiable with respect to both arguments (implicit-function gradient through the Newton solve).
+        """
+        check_positive("static_pressure", static_pressure, "Pa")
+        check_positive("static_volume", static_volume, "m^3")
+        return static_volume / self.specific_volume(static_pressure)
+
+
+def ideal_cv_unchecked(T):
+    """`ideal_cv` without input validation, for use inside traced code."""
+    n1, n2, n3, n4, n5, n6, n7, n8, n9 = _CP0
+    u = n9 / T
+    einstein = u**2 * jnp.exp(u) / jnp.expm1(u) ** 2
+    cp0 = n1 / T**3 + n2 / T**2 + n3 / T + n4 + n5 * T + n6 * T**2 + n7 * T**3 + n8 * einstein
+    return GAS_CONSTANT * (cp0 - 1.0)
+
+
+def gas_model(name: str, **parameters) -> GasModel:
+    """Build a `GasModel` by name (`ideal-isothermal`, `ideal-adiabatic`, `ideal-ee`, `bwr`, `bwr-ee`)."""
+    return GasModel(name=name, **parameters)
+
+
+__all__ = [
+    "BWRConstants", "BWR_COOPER_GOLDFRANK", "BWR_HANDBOOK", "DEFAULT_BWR", "GAS_CONSTANT", "GAS_MODELS",
+    "GasModel", "MOLAR_MASS", "STANDARD_ATMOSPHERE", "bwr_cv", "bwr_dpdt", "bwr_internal_energy",
+    "bwr_pressure", "bwr_specific_volume", "gas_model", "helmholtz_energy", "ideal_cv", "ideal_gamma",
+    "ideal_pressure",
+]

@@ -1,0 +1,246 @@
+"""Nitrogen gas models against CoolProp's reference EOS (Span et al. 2000), closed forms and limits."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.test_util import check_grads
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+CP = pytest.importorskip("CoolProp.CoolProp")
+
+from hpsjax import gas  # noqa: E402
+
+RNG = np.random.default_rng(20261213)
+
+
+def coolprop_state(T, P):
+    rho = CP.PropsSI("Dmass", "T", T, "P", P, "Nitrogen")
+    cv = CP.PropsSI("Cvmass", "T", T, "P", P, "Nitrogen")
+    return 1.0 / rho, cv
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bwr_pressure_and_cv_against_coolprop(seed):
+    rng = np.random.default_rng(seed)
+    T = rng.uniform(250.0, 450.0, 150)
+    P = np.exp(rng.uniform(np.log(1e6), np.log(40e6), 150))
+    # the envelope's corners, where the BWR fit is worst
+    T = np.concatenate([T, [250.0, 250.0, 450.0, 450.0]])
+    P = np.concatenate([P, [1e6, 40e6, 1e6, 40e6]])
+    v, cv_ref = np.array([coolprop_state(t, p) for t, p in zip(T, P)]).T
+    p_err = np.abs(np.asarray(gas.bwr_pressure(T, v)) / P - 1)
+    cv_err = np.abs(np.asarray(gas.bwr_cv(T, v)) / cv_ref - 1)
+    assert p_err.max() < 0.015
+    assert cv_err[P <= 20e6].max() < 0.025
+    assert cv_err.max() < 0.05
+
+
+def test_ideal_cv_against_coolprop_dilute_limit():
+    T = np.linspace(200.0, 600.0, 9)
+    ref = np.array([CP.PropsSI("Cvmass", "T", t, "Dmass", 1e-4, "Nitrogen") for t in T])
+    np.testing.assert_allclose(gas.ideal_cv(T), ref, rtol=2e-3)
+
+
+def test_default_constant_set_is_the_more_accurate_one():
+    T, P = np.meshgrid(np.linspace(250, 450, 9), np.linspace(1e6, 40e6, 9))
+    v = np.vectorize(lambda t, p: coolprop_state(t, p)[0])(T, P)
+    worst = {
+        name: np.max(np.abs(np.asarray(gas.bwr_pressure(T, v, k)) / P - 1))
+        for name, k in [("handbook", gas.BWR_HANDBOOK), ("cooper", gas.BWR_COOPER_GOLDFRANK)]
+    }
+    assert gas.DEFAULT_BWR is gas.BWR_HANDBOOK
+    assert worst["handbook"] < worst["cooper"]
+
+
+def test_low_density_limit_is_ideal_gas():
+    T = 300.0
+    v = np.logspace(-1, 3, 5)
+    ratio = np.asarray(gas.bwr_pressure(T, v) / gas.ideal_pressure(T, v))
+    assert abs(ratio[-1] - 1) < 1e-6
+    assert np.all(np.diff(np.abs(ratio - 1)) < 0)  # the departure shrinks monotonically with v
+    np.testing.assert_allclose(gas.bwr_cv(T, 1e8), gas.ideal_cv(T), rtol=1e-10)
+
+
+def test_closed_forms_match_helmholtz_autodiff():
+    T = jnp.array([250.0, 300.0, 380.0, 450.0])
+    v = jnp.array([2e-3, 5e-3, 1e-2, 8e-2])
+    a = gas.helmholtz_energy
+    p_ad = -jax.vmap(jax.grad(a, argnums=1))(T, v)
+    cv_ad = -T * jax.vmap(jax.grad(jax.grad(a, argnums=0), argnums=0))(T, v)
+    # Maxwell relation (ds/dv)_T = (dP/dT)_v with s = -(da/dT)_v
+    dsdv = -jax.vmap(jax.grad(jax.grad(a, argnums=0), argnums=1))(T, v)
+    np.testing.assert_allclose(gas.bwr_pressure(T, v), p_ad, rtol=1e-11)
+    np.testing.assert_allclose(gas.bwr_cv(T, v), cv_ad, rtol=1e-9)
+    np.testing.assert_allclose(gas.bwr_dpdt(T, v), dsdv, rtol=1e-10)
+    np.testing.assert_allclose(jax.vmap(jax.grad(gas.bwr_pressure))(T, v), gas.bwr_dpdt(T, v), rtol=1e-11)
+
+
+def _isentrope(model, T0, v0, v1):
+    """Integrate the energy equation with tau -> infinity, dT/dv = -(T/c_v)(dP/dT)_v, with SciPy."""
+
+    def rhs(_, y):
+        return [float(model.temperature_rate(1.0, jnp.asarray(_), y[0], 1.0))]
+
+    sol = solve_ivp(rhs, (v0, v1), [T0], method="DOP853", rtol=1e-11, atol=1e-9)
+    return sol.y[0, -1]
+
+
+def test_bwr_ee_adiabatic_compression_against_coolprop_isentrope():
+    model = gas.GasModel("bwr-ee", thermal_time_constant=1e30, ambient_temperature=300.0)
+    T0, P0 = 300.0, 5e6
+    v0 = float(model.specific_volume(P0))
+    v1 = v0 / 2
+    T1 = _isentrope(model, T0, v0, v1)
+    P1 = float(gas.bwr_pressure(T1, v1))
+    s0 = CP.PropsSI("Smass", "T", T0, "P", P0, "Nitrogen")
+    rho1 = 1.0 / (CP.PropsSI("Dmass", "T", T0, "P", P0, "Nitrogen") ** -1 / 2)
+    T_ref = CP.PropsSI("T", "Smass", s0, "Dmass", rho1, "Nitrogen")
+    P_ref = CP.PropsSI("P", "Smass", s0, "Dmass", rho1, "Nitrogen")
+    assert abs(T1 / T_ref - 1) < 0.01
+    assert abs(P1 / P_ref - 1) < 0.015
+
+
+def test_ideal_ee_adiabatic_compression_is_isentropic():
+    model = gas.GasModel("ideal-ee", thermal_time_constant=1e30, ambient_temperature=300.0)
+    v0, v1 = 0.01, 0.005
+    T1 = _isentrope(model, 300.0, v0, v1)
+    # exact isentrope of the thermally perfect gas: int c_v0/T dT + R ln v = const
+    from scipy.integrate import quad
+
+    def entropy_change(T):
+        return quad(lambda t: float(gas.ideal_cv(t)) / t, 300.0, T)[0] + gas.GAS_CONSTANT * np.log(v1 / v0)
+
+    T_exact = brentq(entropy_change, 300.0, 500.0, xtol=1e-10)
+    assert abs(T1 - T_exact) < 1e-5
+    # and the constant-gamma law T V^(gamma - 1) = const, with gamma at the mean temperature
+    gamma = float(gas.ideal_gamma(0.5 * (300.0 + T1)))
+    assert abs(T1 / (300.0 * (v0 / v1) ** (gamma - 1)) - 1) < 1e-3
+
+
+def test_ideal_adiabatic_is_polytropic():
+    model = gas.GasModel("ideal-adiabatic", polytropic_exponent=1.35, ambient_temperature=300.0)
+    T1 = _isentrope(model, 300.0, 0.01, 0.004)
+    P0 = float(model.pressure(1.0, 0.01, 300.0))
+    P1 = float(model.pressure(1.0, 0.004, T1))
+    np.testing.assert_allclose(P1 * 0.004**1.35, P0 * 0.01**1.35, rtol=1e-8)
+    assert abs(float(gas.GasModel("ideal-adiabatic").exponent()) - 1.4) < 2e-3
+
+
+@pytest.mark.parametrize("name", ["ideal-ee", "bwr-ee"])
+def test_isothermal_limit_and_relaxation(name):
+    tau = 6.0
+    model = gas.GasModel(name, thermal_time_constant=tau, ambient_temperature=293.15)
+    # tau -> 0: compression keeps the gas at ambient temperature
+    fast = gas.GasModel(name, thermal_time_constant=1e-6, ambient_temperature=293.15)
+    m, V0 = 0.05, 4e-4
+
+    def compress(mdl, t_end):
+        def rhs(t, y):
+            V = V0 * (1 - 0.5 * t / t_end)
+            return [float(mdl.temperature_rate(m, V, y[0], -0.5 * V0 / t_end))]
+
+        return solve_ivp(rhs, (0, t_end), [293.15], method="Radau", rtol=1e-10, atol=1e-10).y[0, -1]
+
+    assert abs(compress(fast, 1.0) - 293.15) < 0.01
+    # step in volume, then at fixed volume T relaxes as exp(-t/tau): the pressure falls 63.2 % in one tau
+    T_hot = 350.0
+    sol = solve_ivp(lambda t, y: [float(model.temperature_rate(m, V0, y[0], 0.0))], (0, tau), [T_hot],
+                    rtol=1e-11, atol=1e-11, dense_output=True)
+    assert abs((sol.y[0, -1] - 293.15) / (T_hot - 293.15) - np.exp(-1)) < 1e-6
+    p_start, p_end, p_eq = (float(model.pressure(m, V0, T)) for T in (T_hot, sol.y[0, -1], 293.15))
+    fall = (p_start - p_end) / (p_start - p_eq)
+    expected = 1 - np.exp(-1)
+    assert abs(fall - expected) < (1e-9 if name == "ideal-ee" else 0.01)
+
+
+@pytest.mark.parametrize("name", gas.GAS_MODELS)
+def test_conformance_energy_identity_and_charge(name):
+    """Every model: charge gives the static pressure back; dE/dt = -P dV/dt + heat flow along a path."""
+    model = gas.GasModel(name, thermal_time_constant=2.0, ambient_temperature=293.15)
+    m = float(model.charge_mass(8e6, 3e-4))
+    np.testing.assert_allclose(model.pressure(m, 3e-4, 293.15), 8e6, rtol=1e-12)
+
+    def volume(t):
+        return 3e-4 * (1 - 0.4 * np.sin(2 * np.pi * 0.3 * t))
+
+    def volume_rate(t):
+        return -3e-4 * 0.4 * 2 * np.pi * 0.3 * np.cos(2 * np.pi * 0.3 * t)
+
+    def rhs(t, y):
+        V, Vd, T = volume(t), volume_rate(t), y[0]
+        return [
+            float(model.temperature_rate(m, V, T, Vd)),
+            float(-model.pressure(m, V, T) * Vd),
+            float(model.heat_flow(m, V, T)),
+        ]
+
+    sol = solve_ivp(rhs, (0, 4.0), [293.15, 0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-9)
+    T_end, work_in, heat_in = sol.y[:, -1]
+    dE = float(model.stored_energy(m, volume(4.0), T_end) - model.stored_energy(m, volume(0.0), 293.15))
+    scale = float(model.pressure(m, 3e-4, 293.15)) * 3e-4
+    assert abs(dE - work_in - heat_in) < 1e-7 * scale
+    assert abs(work_in) > 1e-3 * scale  # the path did real work, so the identity was tested
+
+
+def test_check_grads_on_gas_functions():
+    # arguments and outputs scaled to order one, so that one finite-difference step suits both
+    for f, scale in [(gas.bwr_pressure, 1e7), (gas.bwr_cv, 1e3), (gas.bwr_dpdt, 1e5), (gas.ideal_pressure, 1e7)]:
+        check_grads(lambda t, w: f(100 * t, 1e-3 * w) / scale, (3.1, 4.0), order=2, modes=("fwd", "rev"))
+    check_grads(lambda t: gas.ideal_cv(100 * t) / 1e3, (3.1,), order=2, modes=("fwd", "rev"))
+
+
+def test_gradients_finite_at_envelope_edges():
+    for T, P in [(250.0, 40e6), (450.0, 1e6), (250.0, 1e6), (450.0, 40e6)]:
+        v = coolprop_state(T, P)[0]
+        for f in (gas.bwr_pressure, gas.bwr_cv, gas.bwr_dpdt):
+            g = jax.grad(f, argnums=(0, 1))(T, v)
+            assert np.all(np.isfinite(g))
+
+
+@pytest.mark.parametrize("name", ["ideal-isothermal", "bwr-ee"])
+def test_charge_mass_gradient_against_finite_differences(name):
+    model = gas.GasModel(name)
+    p, V = 7e6, 2.5e-4
+    grad = jax.grad(model.charge_mass, argnums=(0, 1))(p, V)
+    for i, (x, h) in enumerate([(p, 1e2), (V, 1e-9)]):
+        args_hi = [p, V]
+        args_lo = [p, V]
+        args_hi[i] = x + h
+        args_lo[i] = x - h
+        fd = (model.charge_mass(*args_hi) - model.charge_mass(*args_lo)) / (2 * h)
+        assert abs(grad[i] / fd - 1) < 1e-6
+    check_grads(lambda q, w: model.charge_mass(1e6 * q, 1e-4 * w), (7.0, 2.5), order=1, modes=("fwd", "rev"))
+
+
+def test_bwr_specific_volume_inverts_pressure():
+    T = np.array([250.0, 300.0, 450.0])
+    P = np.array([40e6, 10e6, 1e6])
+    v = gas.bwr_specific_volume(T, P)
+    np.testing.assert_allclose(gas.bwr_pressure(T, v), P, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: gas.bwr_pressure(-1.0, 1e-2), r"temperature = -1.0 K .*\(0, inf\)"),
+        (lambda: gas.bwr_pressure(300.0, 0.0), r"specific_volume = 0.0 m\^3/kg"),
+        (lambda: gas.bwr_cv(float("nan"), 1e-2), r"temperature = nan K"),
+        (lambda: gas.ideal_pressure(300.0, np.array([1e-2, -1e-3])), r"specific_volume"),
+        (lambda: gas.GasModel("van-der-waals"), r"gas_model = 'van-der-waals' is not one of"),
+        (lambda: gas.GasModel("bwr-ee", thermal_time_constant=0.0), r"thermal_time_constant = 0.0 s"),
+        (lambda: gas.GasModel("bwr-ee", ambient_temperature=-5.0), r"ambient_temperature = -5.0 K"),
+        (lambda: gas.GasModel("bwr").charge_mass(-1e6, 1e-4), r"static_pressure = -1000000.0 Pa"),
+    ],
+)
+def test_bad_input_raises_named_value_error(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
+
+
+def test_functions_work_under_jit_and_vmap():
+    T = jnp.linspace(260.0, 440.0, 7)
+    v = jnp.full(7, 5e-3)
+    np.testing.assert_allclose(jax.jit(gas.bwr_pressure)(T, v), gas.bwr_pressure(T, v), rtol=1e-14)
+    np.testing.assert_allclose(jax.vmap(gas.bwr_cv)(T, v), gas.bwr_cv(T, v), rtol=1e-14)
