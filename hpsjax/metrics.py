@@ -1,4 +1,4 @@
-"""Ride-comfort and vehicle metrics: ISO 2631-1 Wk weighting, RMS, VDV, tyre-load and travel measures.
+"""Ride-comfort and vehicle metrics: ISO 2631-1 Wk weighting, RMS, VDV, tyre load, strut travel.
 
 Every function is pure `jax.numpy`, reduces over the *last* axis (time) and broadcasts over any
 leading batch axes, so it composes with `jax.jit`, `jax.vmap` and `jax.grad`. Square and fourth
@@ -6,8 +6,7 @@ roots are guarded with the double-`where` pattern so that gradients stay finite 
 zero subgradient) at an all-zero signal.
 
 The frequency weighting is ISO 2631-1:1997 Annex A, weighting Wk (vertical whole-body vibration,
-seated and
-standing), with the filter parameters of ISO 2631-1 Table A.2 (repeated in ISO 8041:2005):
+seated and standing), with the filter parameters of ISO 2631-1 Table A.2 (also in ISO 8041:2005):
 
     f1 = 0.4 Hz, f2 = 100 Hz (Q1 = Q2 = 1/sqrt(2)), f3 = f4 = 12.5 Hz, Q4 = 0.63,
     f5 = 2.37 Hz, Q5 = 0.91, f6 = 3.35 Hz, Q6 = 0.91.
@@ -81,8 +80,8 @@ def wk_frequency_response(frequency_hz: jax.typing.ArrayLike) -> jax.Array:
     with omega_i = 2 pi f_i and the Wk parameters listed in the module docstring. `H_s` is used
     *without* a gain factor (omega_6/omega_5)^2: this form reproduces the tabulated weighting
     factors of ISO 2631-1 Table 3 (|Wk| = 0.418 at 0.5 Hz, 0.482 at 1 Hz, 1.054 at 6.3 Hz, 0.132 at
-    80 Hz), whereas multiplying by (omega_6/omega_5)^2 = 1.998 would double every value (0.964 at 1
-    Hz). At DC `H_s` therefore has gain (omega_5/omega_6)^2 = 0.50, which is why |Wk| plateaus near
+    80 Hz), whereas multiplying by (omega_6/omega_5)^2 = 1.998 would double every value (0.964 at
+    1 Hz). At DC `H_s` therefore has gain (omega_5/omega_6)^2 = 0.50, which is why |Wk| plateaus near
     0.48 between 0.6 and 1.6 Hz.
 
     Source: ISO 2631-1:1997, Annex A (Table A.2) and Table 3; ISO 8041:2005.
@@ -112,7 +111,8 @@ def wk_weighted(
 ) -> jax.Array:
     r"""Wk-weighted acceleration a_w(t), by multiplication in the frequency domain.
 
-    $$a_w = \mathrm{IDFT}_L\big[W_k(f_j)\,\mathrm{DFT}_L[a\,\Vert\,0]\big][0:N],\qquad f_j = j/(L\,\Delta t),$$
+    $$a_w = \mathrm{IDFT}_L\big[W_k(f_j)\,\mathrm{DFT}_L[a\,\Vert\,0]\big][0:N],
+      \qquad f_j = j/(L\,\Delta t),$$
 
     where the N samples are zero-padded to length L >= 2N (next power of two) and the result
     truncated back to N samples. Multiplying the DFT by the sampled response is a circular
@@ -123,11 +123,11 @@ def wk_weighted(
     `wk_weighted_iir` computes) up to (i) the impulse-response tail beyond N dt, which decays like
     exp(-omega_1 t / (2 Q_1)) = exp(-1.78 t / s) and is negligible for records of a few seconds or
     more (pass a larger `fft_length` for short records), and (ii) discretisation: |Wk| is not
-    exactly zero above Nyquist (about 2e-3 at 500 Hz), so the sampled response differs from any
+    exactly zero above Nyquist (1e-3 at 500 Hz), so the sampled response differs from any
     exact digital filter by that aliased remainder.
 
-    Source: ISO 2631-1:1997 Annex A (the weighting); Oppenheim & Schafer, Discrete-Time Signal Processing,
-    3rd ed., Sec. 8.7 (linear convolution by zero-padded DFT).
+    Source: ISO 2631-1:1997 Annex A (the weighting); Oppenheim & Schafer, Discrete-Time Signal
+    Processing, 3rd ed., Sec. 8.7 (linear convolution by zero-padded DFT).
 
     Args:
         acceleration: Acceleration, m/s^2, shape `(..., N)` with time on the last axis.
@@ -143,8 +143,8 @@ def wk_weighted(
     length = _fft_length(n_samples) if fft_length is None else int(fft_length)
     if length < 2 * n_samples:
         raise ValueError(
-            f"fft_length = {length} (samples) is outside the allowed range [{2 * n_samples}, inf)
-            (samples)"
+            f"fft_length = {length} (samples) is outside the allowed range "
+            f"[{2 * n_samples}, inf) (samples)"
         )
     frequency = jnp.arange(length // 2 + 1, dtype=a.dtype) / (
         length * jnp.asarray(dt, dtype=a.dtype)
@@ -159,7 +159,7 @@ def _bilinear_biquad(
     prewarp: float,
     dt: jax.Array,
 ) -> tuple[jax.Array, jax.Array]:
-    """Digital biquad (b, a), a[0] = 1, from an analog biquad by the prewarped bilinear transform."""
+    """Digital biquad (b, a), a[0] = 1, of an analog biquad by the prewarped bilinear transform."""
     k = prewarp / jnp.tan(prewarp * dt / 2.0)
 
     def transform(p: tuple[float, float, float]) -> jax.Array:
@@ -173,8 +173,7 @@ def _bilinear_biquad(
 def wk_weighted_iir(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike) -> jax.Array:
     r"""Wk-weighted acceleration by a cascade of four bilinear-transformed biquads, from rest.
 
-    Each analog section (b2 s^2 + b1 s + b0)/(a2 s^2 + a1 s + a0) of `wk_frequency_response` is
-    mapped by
+    Each analog section (b2 s^2 + b1 s + b0)/(a2 s^2 + a1 s + a0) of `wk_frequency_response` maps by
 
     $$s = K\,\frac{1 - z^{-1}}{1 + z^{-1}},\qquad K = \frac{\omega_p}{\tan(\omega_p\,\Delta t/2)},$$
 
@@ -184,8 +183,8 @@ def wk_weighted_iir(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike
     transform compresses the response towards Nyquist, so the two differ slightly above ~100 Hz
     where |Wk| < 0.09.
 
-    Source: Oppenheim & Schafer, Discrete-Time Signal Processing, 3rd ed., Sec. 7.2.2 (bilinear transform and
-    prewarping); ISO 2631-1:1997 Annex A (the analog weighting).
+    Source: Oppenheim & Schafer, Discrete-Time Signal Processing, 3rd ed., Sec. 7.2.2 (bilinear
+    transform and prewarping); ISO 2631-1:1997 Annex A (the analog weighting).
 
     Args:
         acceleration: Acceleration, m/s^2, shape `(..., N)` with time on the last axis.
@@ -236,8 +235,7 @@ def rms(x: jax.typing.ArrayLike) -> jax.Array:
 
 
 def wk_weighted_rms(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike) -> jax.Array:
-    r"""Frequency-weighted RMS acceleration $a_w = \sqrt{\tfrac{1}{T}\int_0^T a_w^2(t)\,dt}$ with
-    Wk.
+    r"""Wk-weighted RMS acceleration, $a_w = \sqrt{\tfrac{1}{T}\int_0^T a_w^2(t)\,dt}$.
 
     The weighting is applied from rest by `wk_weighted`, so the filter's start-up transient is
     included.
@@ -268,8 +266,7 @@ def vdv(
         acceleration: Acceleration, m/s^2, shape `(..., N)`.
         dt: Sample interval, s, > 0.
         weighted: Static; apply the Wk weighting first (ISO definition) when True, else use
-        `acceleration`
-            as given (e.g. already weighted).
+            `acceleration` as given (e.g. already weighted).
 
     Returns:
         VDV, m/s^1.75, shape `(...)`.
@@ -345,8 +342,7 @@ def tyre_load_metrics(
 
 
 def travel_metrics(compression: jax.typing.ArrayLike) -> dict[str, jax.Array]:
-    r"""Suspension working-space measures of a strut compression history (from static, compression
-    positive).
+    r"""Working-space measures of a strut compression history (from static, compression positive).
 
     $$c_{max} = \max_n c_n,\qquad e_{max} = \max_n (-c_n),\qquad c_{rms} = \mathrm{rms}(c).$$
 

@@ -1,4 +1,4 @@
-"""Tests of hpsjax.metrics against ISO 2631-1 table values, SciPy, closed forms and finite differences."""
+"""Tests of hpsjax.metrics: ISO 2631-1 Table 3, SciPy freqs, closed forms, finite differences."""
 
 import jax
 import jax.numpy as jnp
