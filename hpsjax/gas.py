@@ -288,7 +288,7 @@ def _specific_volume_at(T, P, constants: BWRConstants):
         return jax.lax.fori_loop(0, 40, body, log_v0)
 
     log_v0 = jnp.log(GAS_CONSTANT * T / P)
-    log_v = jax.lax.custom_root(residual, log_v0, newton, lambda g, y: y / g(1.0))
+    log_v = jax.lax.custom_root(residual, log_v0, newton, lambda g, y: y / g(jnp.ones_like(y)))
     return jnp.exp(log_v)
 
 
@@ -333,11 +333,11 @@ class GasModel:
         constants: BWR constant set (static).
     """
 
-    name: str = dataclasses.field(default="bwr-ee", metadata=dict(static=True))
+    name: str = dataclasses.field(default="bwr-ee", metadata={"static": True})
     thermal_time_constant: float = 6.0  # s
     ambient_temperature: float = 293.15  # K
     polytropic_exponent: float | None = None  # (dimensionless)
-    constants: BWRConstants = dataclasses.field(default=DEFAULT_BWR, metadata=dict(static=True))
+    constants: BWRConstants = dataclasses.field(default=DEFAULT_BWR, metadata={"static": True})
 
     def __post_init__(self):
         check_choice("gas_model", self.name, GAS_MODELS)
@@ -455,8 +455,23 @@ def gas_model(name: str, **parameters) -> GasModel:
 
 
 __all__ = [
-    "BWRConstants", "BWR_COOPER_GOLDFRANK", "BWR_HANDBOOK", "DEFAULT_BWR", "GAS_CONSTANT", "GAS_MODELS",
-    "GasModel", "MOLAR_MASS", "STANDARD_ATMOSPHERE", "bwr_cv", "bwr_dpdt", "bwr_internal_energy",
-    "bwr_pressure", "bwr_specific_volume", "gas_model", "helmholtz_energy", "ideal_cv", "ideal_gamma",
+    "BWR_COOPER_GOLDFRANK",
+    "BWR_HANDBOOK",
+    "DEFAULT_BWR",
+    "GAS_CONSTANT",
+    "GAS_MODELS",
+    "MOLAR_MASS",
+    "STANDARD_ATMOSPHERE",
+    "BWRConstants",
+    "GasModel",
+    "bwr_cv",
+    "bwr_dpdt",
+    "bwr_internal_energy",
+    "bwr_pressure",
+    "bwr_specific_volume",
+    "gas_model",
+    "helmholtz_energy",
+    "ideal_cv",
+    "ideal_gamma",
     "ideal_pressure",
 ]

@@ -1,0 +1,323 @@
+"""Time integration of a vehicle with 4S4 struts: a pure step function, fixed-step RK4 in `jax.lax.scan`.
+
+The state is a small pytree (`VehicleState`). The excitation is sampled at half steps, t_k = k dt/2, because the
+classical RK4 step evaluates the right-hand side at t, t + dt/2 and t + dt. Valve commands come from a controller
+evaluated once per step (zero-order hold over the step) from the measurements at the step's start; they pass
+through the strut's first-order valve lag.
+
+Why RK4 without substeps: with the default parameters the fastest modes are the tyre/unsprung mode (about 11 Hz),
+the end-stop contact (about 25 Hz with the unsprung mass) and the pressure equalisation through valve 3 (time
+constant of order 10 ms); RK4 at dt = 0.5-1 ms resolves them with margin (omega dt < 0.2; RK4 is stable up to
+2.8). The measurements of integrator order and agreement with SciPy's Radau are in tests/test_simulate.py.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from hpsjax import metrics
+from hpsjax._checks import check_positive
+from hpsjax.strut import Charge, Strut, charge, cylinder_pressure, end_stop_energy, end_stop_force
+from hpsjax.vehicle import GRAVITY, QuarterCar, RollPlane
+
+Vehicle = QuarterCar | RollPlane
+
+
+class VehicleState(NamedTuple):
+    """State of a vehicle with W struts (W = 1 quarter car, 2 roll plane), displacements from static rest.
+
+    body_position: generalised body coordinates q (m; rad for roll), shape (B,).
+    body_velocity: dq/dt, shape (B,).
+    unsprung_position: unsprung vertical displacements, m, shape (W,).
+    unsprung_velocity: m/s, shape (W,).
+    gas_volume: accumulator gas volumes, m^3, shape (W, 2).
+    gas_temperature: accumulator gas temperatures, K, shape (W, 2).
+    valves: openings (bypass 1, bypass 2, valve 3), shape (W, 3).
+    """
+
+    body_position: jax.Array
+    body_velocity: jax.Array
+    unsprung_position: jax.Array
+    unsprung_velocity: jax.Array
+    gas_volume: jax.Array
+    gas_temperature: jax.Array
+    valves: jax.Array
+
+
+class Excitation(NamedTuple):
+    """Inputs sampled at half steps t_k = k dt/2, k = 0..2N (N steps).
+
+    road_height: road height under each tyre, m, shape (W, 2N + 1).
+    road_rate: its time derivative, m/s, shape (W, 2N + 1).
+    lateral_acceleration: lateral acceleration of the vehicle, m/s^2 (positive to the left), shape (2N + 1,).
+    """
+
+    road_height: jax.Array
+    road_rate: jax.Array
+    lateral_acceleration: jax.Array
+
+    @property
+    def n_steps(self) -> int:
+        return (self.road_height.shape[-1] - 1) // 2
+
+
+class Measurements(NamedTuple):
+    """What a vehicle's sensors give the controller at the start of each step.
+
+    time: s. vertical_acceleration: body heave acceleration, m/s^2. lateral_acceleration: m/s^2.
+    roll_rate: rad/s (0 for the quarter car). travel: strut compressions, m, shape (W,).
+    travel_velocity: m/s, shape (W,).
+    """
+
+    time: jax.Array
+    vertical_acceleration: jax.Array
+    lateral_acceleration: jax.Array
+    roll_rate: jax.Array
+    travel: jax.Array
+    travel_velocity: jax.Array
+
+
+Controller = Callable[[Measurements, Any, Any], tuple[jax.Array, Any]]
+
+
+def passive_controller(measurements: Measurements, state: Any, valve_commands: jax.Array):
+    """The passive suspension: constant valve commands (`Strut.valve_commands`), no controller state."""
+    return jnp.broadcast_to(valve_commands, measurements.travel.shape + (3,)), state
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Setup:
+    """Everything the right-hand side needs that does not change in time (derived once per simulation)."""
+
+    vehicle: Vehicle
+    strut: Strut
+    charge: Charge
+    static_tyre_force: jax.Array  # N, shape (W,)
+
+
+def make_setup(vehicle: Vehicle, strut: Strut) -> Setup:
+    nominal = vehicle.sprung_mass if vehicle.nominal_sprung_mass is None else vehicle.nominal_sprung_mass
+    loads = vehicle.strut_load(vehicle.sprung_mass)
+    nominal_loads = vehicle.strut_load(nominal)
+    # one strut design for all corners: the charge is a function of the load, evaluated per strut
+    ch = jax.vmap(lambda nl, l: charge(strut, nl, l))(nominal_loads, loads)
+    return Setup(vehicle=vehicle, strut=strut, charge=ch, static_tyre_force=loads + vehicle.unsprung_mass * GRAVITY)
+
+
+def initial_state(setup: Setup, valves: jax.Array | None = None) -> VehicleState:
+    """Static equilibrium at the actual load: zero displacements, gas at ambient temperature."""
+    v, s = setup.vehicle, setup.strut
+    w = v.n_struts
+    b = v.body_mass().shape[0]
+    valves = jnp.broadcast_to(s.valve_commands() if valves is None else valves, (w, 3))
+    return VehicleState(
+        body_position=jnp.zeros(b),
+        body_velocity=jnp.zeros(b),
+        unsprung_position=jnp.zeros(w),
+        unsprung_velocity=jnp.zeros(w),
+        gas_volume=setup.charge.static_volumes,
+        gas_temperature=jnp.full((w, 2), s.gas.ambient_temperature, dtype=float),
+        valves=valves.astype(float),
+    )
+
+
+def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_acceleration, commands):
+    """The right-hand side dy/dt and the instantaneous outputs (forces, pressures, accelerations)."""
+    v, s, ch = setup.vehicle, setup.strut, setup.charge
+    jac = v.strut_jacobian()
+    body_mass = v.body_mass()
+    body_at_strut = jac @ y.body_position
+    body_rate_at_strut = jac @ y.body_velocity
+    compression = y.unsprung_position - body_at_strut
+    compression_rate = y.unsprung_velocity - body_rate_at_strut
+
+    mass = ch.gas_mass
+    gas_pressure = s.gas.pressure(mass, y.gas_volume, y.gas_temperature)
+    pc, flows = cylinder_pressure(s, y.valves, gas_pressure, s.piston_area * compression_rate)
+    end_stop = end_stop_force(s, compression + ch.static_offset)
+    strut_force = (pc - s.atmospheric_pressure) * s.piston_area + end_stop
+
+    deflection = setup.static_tyre_force / v.tyre_stiffness + road_height - y.unsprung_position
+    tyre_force = jnp.maximum(v.tyre_stiffness * deflection + v.tyre_damping * (road_rate - y.unsprung_velocity), 0.0)
+
+    gravity = jnp.zeros_like(body_mass).at[0].set(body_mass[0] * GRAVITY)
+    body_acc = (jac.T @ strut_force + v.external_load(y.body_position, lateral_acceleration) - gravity) / body_mass
+    unsprung_acc = (tyre_force - strut_force - v.unsprung_mass * GRAVITY) / v.unsprung_mass
+
+    volume_rate = -flows
+    temperature_rate = s.gas.temperature_rate(mass, y.gas_volume, y.gas_temperature, volume_rate)
+    valve_rate = (commands - y.valves) / s.valve_time_constant
+
+    dy = VehicleState(y.body_velocity, body_acc, y.unsprung_velocity, unsprung_acc, volume_rate,
+                      temperature_rate, valve_rate)
+    hydraulic_loss = jnp.sum(flows * (pc[..., None] - gas_pressure), axis=-1)
+    tyre_loss = jnp.where(tyre_force > 0, v.tyre_damping * (road_rate - y.unsprung_velocity) ** 2, 0.0)
+    outputs = {
+        "body_acceleration": body_acc,
+        "compression": compression,
+        "compression_rate": compression_rate,
+        "strut_force": strut_force,
+        "end_stop_force": end_stop,
+        "cylinder_pressure": pc,
+        "gas_pressure": gas_pressure,
+        "gas_temperature": y.gas_temperature,
+        "gas_volume": y.gas_volume,
+        "tyre_force": tyre_force,
+        "valves": y.valves,
+        "body_position": y.body_position,
+        # power terms for the energy balance, W
+        "road_power": jnp.sum(tyre_force * road_rate),
+        "dissipated_power": jnp.sum(hydraulic_loss + tyre_loss),
+        "heat_to_gas": jnp.sum(s.gas.heat_flow(mass, y.gas_volume, y.gas_temperature)),
+    }
+    return dy, outputs
+
+
+def mechanical_energy(setup: Setup, y: VehicleState, road_height):
+    """Kinetic + gravitational + tyre + end-stop energy + gas stored energy + p_atm V (the rod-side atmosphere
+    does work p_atm dV), J. With `derivatives`' power terms: dE/dt = road_power - dissipated_power + heat_to_gas."""
+    v, s, ch = setup.vehicle, setup.strut, setup.charge
+    body_mass = v.body_mass()
+    kinetic = 0.5 * jnp.sum(body_mass * y.body_velocity**2) + 0.5 * v.unsprung_mass * jnp.sum(y.unsprung_velocity**2)
+    gravity = body_mass[0] * GRAVITY * y.body_position[0] + v.unsprung_mass * GRAVITY * jnp.sum(y.unsprung_position)
+    deflection = setup.static_tyre_force / v.tyre_stiffness + road_height - y.unsprung_position
+    tyre = 0.5 * v.tyre_stiffness * jnp.sum(jnp.maximum(deflection, 0.0) ** 2)
+    compression = y.unsprung_position - v.strut_jacobian() @ y.body_position
+    stops = jnp.sum(end_stop_energy(s, compression + ch.static_offset))
+    gas = jnp.sum(s.gas.stored_energy(ch.gas_mass, y.gas_volume, y.gas_temperature))
+    return kinetic + gravity + tyre + stops + gas + s.atmospheric_pressure * jnp.sum(y.gas_volume)
+
+
+def _axpy(a, x, y):
+    return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
+
+
+def _simulate(vehicle, strut, excitation, dt, controller, controller_params, controller_state, outputs):
+    setup = make_setup(vehicle, strut)
+    y0 = initial_state(setup)
+    n = excitation.n_steps
+    zr = jnp.moveaxis(excitation.road_height, -1, 0)
+    zr_rate = jnp.moveaxis(excitation.road_rate, -1, 0)
+    ay = excitation.lateral_acceleration
+
+    def inputs(k):
+        return zr[k], zr_rate[k], ay[k]
+
+    def step(carry, n_index):
+        y, c_state = carry
+        k = 2 * n_index
+        f0 = inputs(k)
+        dy1, out = derivatives(setup, y, *f0, y.valves)
+        roll_rate = y.body_velocity[1] if y.body_velocity.shape[0] > 1 else jnp.zeros(())
+        meas = Measurements(time=n_index * dt, vertical_acceleration=dy1.body_velocity[0],
+                            lateral_acceleration=f0[2], roll_rate=roll_rate,
+                            travel=out["compression"], travel_velocity=out["compression_rate"])
+        commands, c_state = controller(meas, c_state, controller_params)
+        dy1 = dy1._replace(valves=(commands - y.valves) / strut.valve_time_constant)
+        dy2, _ = derivatives(setup, _axpy(0.5 * dt, dy1, y), *inputs(k + 1), commands)
+        dy3, _ = derivatives(setup, _axpy(0.5 * dt, dy2, y), *inputs(k + 1), commands)
+        dy4, _ = derivatives(setup, _axpy(dt, dy3, y), *inputs(k + 2), commands)
+        incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, dy1, dy2, dy3, dy4)
+        y_next = _axpy(dt, incr, y)
+        saved = {name: out[name] for name in outputs} if outputs is not None else out
+        saved["commands"] = commands
+        return (y_next, c_state), saved
+
+    (y_end, _), history = jax.lax.scan(step, (y0, controller_state), jnp.arange(n))
+    history = {k: jnp.moveaxis(v, 0, -1) for k, v in history.items()}
+    return Trajectory(history=history, final_state=y_end, setup=setup)
+
+
+class Trajectory(NamedTuple):
+    """Result of `simulate`: outputs sampled at the start of each step, t = 0, dt, ..., (N - 1) dt.
+
+    history: dict of arrays with time as the last axis (e.g. `compression` has shape (W, N)).
+    final_state: the state at t = N dt.
+    setup: the derived static setup (charges, static tyre forces).
+    """
+
+    history: dict
+    final_state: VehicleState
+    setup: Setup
+
+
+_simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs"))
+
+
+def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, *,
+             controller: Controller | None = None, controller_params: Any = None,
+             controller_state: Any = None, outputs: tuple[str, ...] | None = None) -> Trajectory:
+    """Simulate from static equilibrium with fixed-step RK4 (jit-compiled, vmap- and grad-able).
+
+    Args:
+        vehicle: `QuarterCar` or `RollPlane` parameters.
+        strut: `Strut` parameters (the same strut at every corner).
+        excitation: inputs at half steps; its length fixes the number of steps N.
+        dt: time step, s.
+        controller: a pure function (measurements, controller_state, controller_params) -> (valve commands of
+            shape (W, 3), new controller state), evaluated once per step inside the scan; default passive (the
+            strut's own valve settings). Static: a new function compiles anew.
+        controller_params, controller_state: its parameters and initial state (pytrees).
+        outputs: names of the outputs to keep (static); `None` keeps all.
+
+    Parameters are validated when they are concrete (before compilation); inside an outer `jit` or `vmap` they are
+    not, and the caller is responsible for physical values.
+    """
+    if not isinstance(excitation, Excitation):
+        raise TypeError("excitation must be an hpsjax.simulate.Excitation")
+    check_positive("dt", dt, "s")
+    vehicle.validate()
+    strut.validate()
+    if controller is None:
+        controller, controller_params = passive_controller, strut.valve_commands()
+    return _simulate_jit(vehicle, strut, excitation, dt, controller, controller_params, controller_state,
+                         None if outputs is None else tuple(outputs))
+
+
+def summary_metrics(trajectory: Trajectory, dt: float, *, window: tuple[float, float] | None = None) -> dict:
+    """Standard ride and handling metrics of a trajectory (all differentiable; scalars or batch-shaped arrays).
+
+    Keys: `max_compression`, `max_extension` (m, over the struts), `peak_gas_pressure` (Pa, over accumulators),
+    `peak_gas_temperature` (K), `min_gas_volume` (m^3), `rms_sprung_acceleration` (m/s^2, unweighted heave at the
+    centre of gravity), `wk_rms_sprung_acceleration` (ISO 2631-1 Wk), `vdv_sprung_acceleration` (m/s^1.75),
+    `min_tyre_force` (N), `dynamic_tyre_load_rms` (N), `peak_end_stop_force` (N); for the roll plane also
+    `rms_roll_angle` and `peak_roll_angle` (rad). `window` = (start, end) in s restricts the roll metrics.
+    """
+    h = trajectory.history
+    acc = h["body_acceleration"][..., 0, :]
+    comp = h["compression"]
+    out = {
+        "max_compression": jnp.max(comp, axis=(-2, -1)),
+        "max_extension": jnp.max(-comp, axis=(-2, -1)),
+        "peak_gas_pressure": jnp.max(h["gas_pressure"], axis=(-3, -2, -1)),
+        "peak_gas_temperature": jnp.max(h["gas_temperature"], axis=(-3, -2, -1)),
+        "min_gas_volume": jnp.min(h["gas_volume"], axis=(-3, -2, -1)),
+        "rms_sprung_acceleration": metrics.rms(acc),
+        "wk_rms_sprung_acceleration": metrics.wk_weighted_rms(acc, dt),
+        "vdv_sprung_acceleration": metrics.vdv(acc, dt),
+        "min_tyre_force": jnp.min(h["tyre_force"], axis=(-2, -1)),
+        "dynamic_tyre_load_rms": jnp.max(
+            metrics.rms(h["tyre_force"] - trajectory.setup.static_tyre_force[..., None]), axis=-1),
+        "peak_end_stop_force": jnp.max(jnp.abs(h["end_stop_force"]), axis=(-2, -1)),
+    }
+    if h["body_position"].shape[-2] > 1:
+        roll = h["body_position"][..., 1, :]
+        if window is not None:
+            t = jnp.arange(roll.shape[-1]) * dt
+            weight = ((t >= window[0]) & (t <= window[1])).astype(roll.dtype)
+            out["rms_roll_angle"] = jnp.sqrt(jnp.sum(weight * roll**2, axis=-1) / jnp.sum(weight))
+            out["peak_roll_angle"] = jnp.max(jnp.abs(roll) * weight, axis=-1)
+        else:
+            out["rms_roll_angle"] = metrics.rms(roll)
+            out["peak_roll_angle"] = metrics.peak(roll)
+    return out
+
+
+__all__ = ["Excitation", "Measurements", "Setup", "Trajectory", "VehicleState", "derivatives", "initial_state",
+           "make_setup", "mechanical_energy", "passive_controller", "simulate", "summary_metrics"]

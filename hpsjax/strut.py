@@ -1,0 +1,294 @@
+"""The 4S4 hydropneumatic strut as a small hydraulic network (Els 2006; van der Westhuizen & Els 2015, Fig. 1).
+
+    cylinder (piston area A, compression x, displaced flow Q = A dx/dt)
+      |-- branch 1: damper 1 || bypass valve 1 ------------------------> accumulator 1 (gas p1, V1, T1)
+      '-- branch 2: valve 3 -- (damper 2 || bypass valve 2) -----------> accumulator 2 (gas p2, V2, T2)
+
+The oil is incompressible and the rod side is at atmospheric pressure, so the strut force on the body is
+F = (p_c - p_atm) A plus the bump stops. Each branch passes the flow Q_i = q_i(p_c - p_i); the cylinder pressure p_c
+follows from the flow balance Q_1 + Q_2 = Q, and each gas volume shrinks by the flow into its accumulator,
+dV_i/dt = -Q_i.
+
+Damper coefficients are equivalent linear *wheel* damping c (N s/m): a restriction passing the whole displaced
+flow gives F = c dx/dt, i.e. a hydraulic resistance c/A^2 (Pa s/m^3). Valve openings are continuous in [0, 1]
+(0 closed, 1 open), so gradients pass through them:
+
+    linear law:   G_1 = A^2/c_1 + s_1 A^2/c_b1,  G_2d = A^2/c_2 + s_2 A^2/c_b2,  G_3 = s_3 A^2/c_3,
+                  G_2 = G_3 G_2d/(G_3 + G_2d)   (valve 3 in series with damper branch 2),
+                  p_c = (Q + G_1 p_1 + G_2 p_2)/(G_1 + G_2)            (closed form).
+
+With valve 3 closed (s_3 = 0), G_2 = 0 and accumulator 2 is isolated at its own pressure.
+
+The `orifice` law adds a square-law orifice to each damper's laminar bleed (smooth and monotone):
+
+    q(dp) = G_lam dp + K dp / (dp^2 + dp_s^2)^(1/4),
+
+sized so that the damper gives the equivalent linear wheel damping c at the reference velocity
+`orifice_reference_velocity` (half of the flow through the bleed, half through the orifice there); p_c then comes
+from a monotone scalar Newton solve of q_1(p_c - p_1) + q_2(p_c - p_2) = Q with implicit-function gradients.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from hpsjax._checks import check_choice, check_positive, check_range, check_unit_interval
+from hpsjax.gas import STANDARD_ATMOSPHERE, GasModel
+
+DAMPER_LAWS = ("linear", "orifice")
+
+
+def _static(default):
+    return dataclasses.field(default=default, metadata={"static": True})
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Strut:
+    """Parameters of one 4S4 strut. Array fields broadcast; every float field is differentiable.
+
+    Attributes:
+        piston_area: A, m^2.
+        accumulator_volumes: static gas volumes (V_1, V_2) at ambient temperature under the nominal static load,
+            both accumulators at the same static pressure, m^3 (the design variables).
+        damper_coefficients: equivalent linear wheel damping of dampers 1 and 2, N s/m.
+        bypass_coefficients: equivalent wheel damping of bypass valves 1 and 2 when fully open, N s/m.
+        valve3_coefficient: equivalent wheel damping of valve 3 when fully open, N s/m.
+        bypass_valves_open: openings of bypass valves 1 and 2 in [0, 1] (passive setting).
+        valve3_open: opening of valve 3 in [0, 1] (passive setting).
+        valve_time_constant: first-order lag of the valve openings, s (the 4S4 switches in < 100 ms).
+        bump_travel: compression from the nominal static position to the bump stop, m.
+        rebound_travel: extension from the nominal static position to the rebound stop, m.
+        bump_stop_stiffness: stiffness of the end stops once engaged, N/m.
+        bump_stop_transition: length over which the stops stiffen smoothly (quadratic onset), m.
+        atmospheric_pressure: pressure on the rod side, Pa.
+        gas: the gas-spring model of both accumulators.
+        damper_law: "linear" or "orifice" (static).
+        orifice_reference_velocity: wheel velocity at which the orifice damper equals c, m/s.
+    """
+
+    piston_area: float = 1.9635e-3  # m^2
+    accumulator_volumes: jax.Array = (1.0e-4, 4.0e-4)  # m^3
+    damper_coefficients: jax.Array = (3000.0, 3000.0)  # N s/m
+    bypass_coefficients: jax.Array = (500.0, 500.0)  # N s/m
+    valve3_coefficient: float = 100.0  # N s/m
+    bypass_valves_open: jax.Array = (0.0, 0.0)  # fraction open
+    valve3_open: float = 1.0  # fraction open
+    valve_time_constant: float = 0.05  # s
+    bump_travel: float = 0.10  # m
+    rebound_travel: float = 0.10  # m
+    bump_stop_stiffness: float = 2.0e6  # N/m
+    bump_stop_transition: float = 0.005  # m
+    atmospheric_pressure: float = STANDARD_ATMOSPHERE  # Pa
+    gas: GasModel = GasModel()
+    damper_law: str = _static("linear")
+    orifice_reference_velocity: float = 0.5  # m/s
+
+    def validate(self) -> None:
+        """Raise `ValueError` naming the parameter for any value outside its physical range."""
+        check_positive("piston_area", self.piston_area, "m^2")
+        check_positive("accumulator_volumes", self.accumulator_volumes, "m^3")
+        check_positive("damper_coefficients", self.damper_coefficients, "N s/m")
+        check_positive("bypass_coefficients", self.bypass_coefficients, "N s/m")
+        check_positive("valve3_coefficient", self.valve3_coefficient, "N s/m")
+        check_unit_interval("bypass_valves_open", self.bypass_valves_open)
+        check_unit_interval("valve3_open", self.valve3_open)
+        check_positive("valve_time_constant", self.valve_time_constant, "s")
+        check_positive("bump_travel", self.bump_travel, "m")
+        check_positive("rebound_travel", self.rebound_travel, "m")
+        check_positive("bump_stop_stiffness", self.bump_stop_stiffness, "N/m")
+        check_positive("bump_stop_transition", self.bump_stop_transition, "m")
+        check_range("atmospheric_pressure", self.atmospheric_pressure, "Pa", lower=0.0, upper=1e6,
+                    lower_inclusive=True)
+        check_choice("damper_law", self.damper_law, DAMPER_LAWS)
+        check_positive("orifice_reference_velocity", self.orifice_reference_velocity, "m/s")
+
+    def replace(self, **changes) -> Strut:
+        return dataclasses.replace(self, **changes)
+
+    def valve_commands(self) -> jax.Array:
+        """The passive valve openings as one array (bypass 1, bypass 2, valve 3)."""
+        bypass = jnp.broadcast_to(jnp.asarray(self.bypass_valves_open, dtype=float), (2,))
+        return jnp.concatenate([bypass, jnp.reshape(jnp.asarray(self.valve3_open, dtype=float), (1,))])
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Charge:
+    """Gas charges of the two accumulators and the static state they give at the actual load.
+
+    Attributes:
+        gas_mass: nitrogen mass of accumulators 1 and 2, kg (fixed by the nominal static load).
+        static_pressure: gas and cylinder pressure at rest under the actual load, Pa.
+        static_volumes: gas volumes at rest under the actual load, at ambient temperature, m^3.
+        static_offset: compression of the actual static position beyond the nominal one, m (positive when
+            the actual load exceeds the nominal load); the end stops are fixed relative to the nominal position.
+    """
+
+    gas_mass: jax.Array
+    static_pressure: jax.Array
+    static_volumes: jax.Array
+    static_offset: jax.Array
+
+
+def static_pressure(strut: Strut, load):
+    """Cylinder pressure that carries the static strut load F (N): p = p_atm + F/A, Pa."""
+    return strut.atmospheric_pressure + load / strut.piston_area
+
+
+def charge(strut: Strut, nominal_load, load=None) -> Charge:
+    """Gas masses from the nominal static load and the static state at the actual load (N).
+
+    The design variables `accumulator_volumes` are the gas volumes at T_a under `nominal_load`; the masses are
+    m_i = V_i / v(T_a, p_nominal) (Newton on the EOS). At another `load` the same masses sit at
+    p = p_atm + load/A, so V_i = m_i v(T_a, p). Differentiable in every argument.
+    """
+    load = nominal_load if load is None else load
+    volumes = jnp.asarray(strut.accumulator_volumes, dtype=float)
+    p_nominal = static_pressure(strut, nominal_load)
+    v_nominal = strut.gas.specific_volume(p_nominal)
+    mass = volumes / v_nominal
+    p = static_pressure(strut, load)
+    v = strut.gas.specific_volume(p)
+    static_volumes = mass * v
+    offset = (jnp.sum(volumes) - jnp.sum(static_volumes)) / strut.piston_area
+    return Charge(gas_mass=mass, static_pressure=p, static_volumes=static_volumes, static_offset=offset)
+
+
+def end_stop_force(strut: Strut, compression):
+    """Force of the bump and rebound stops, N (positive pushes the body up), zero inside the stroke.
+
+    With penetration d beyond a stop and transition length e: F = k d^2/(2e) for d < e, k (d - e/2) beyond,
+    so force and stiffness are continuous (gradients exist everywhere) and the stops exert nothing at rest.
+    """
+    k, e = strut.bump_stop_stiffness, strut.bump_stop_transition
+
+    def ramp(d):
+        d = jnp.maximum(d, 0.0)
+        return k * jnp.where(d < e, d**2 / (2 * e), d - e / 2)
+
+    return ramp(compression - strut.bump_travel) - ramp(-compression - strut.rebound_travel)
+
+
+def end_stop_energy(strut: Strut, compression):
+    """Elastic energy stored in the end stops, J (the potential of `end_stop_force`)."""
+    k, e = strut.bump_stop_stiffness, strut.bump_stop_transition
+
+    def potential(d):
+        d = jnp.maximum(d, 0.0)
+        return k * jnp.where(d < e, d**3 / (6 * e), e**2 / 6 + (d**2 - e**2) / 2 - e / 2 * (d - e))
+
+    return potential(compression - strut.bump_travel) + potential(-compression - strut.rebound_travel)
+
+
+def _branch_conductances(strut: Strut, valves):
+    """Linear conductances (m^3/(s Pa)) of damper 1 || bypass 1, damper 2 || bypass 2, and valve 3."""
+    area2 = strut.piston_area**2
+    c = jnp.asarray(strut.damper_coefficients, dtype=float)
+    cb = jnp.asarray(strut.bypass_coefficients, dtype=float)
+    bypass = valves[..., :2]
+    g_damper = area2 / c + bypass * area2 / cb
+    g_valve3 = valves[..., 2] * area2 / strut.valve3_coefficient
+    return g_damper[..., 0], g_damper[..., 1], g_valve3
+
+
+def _series(g_a, g_b):
+    """Conductance of two restrictions in series; zero when either is closed (no 0/0)."""
+    total = g_a + g_b
+    safe = jnp.where(total > 0, total, 1.0)
+    return jnp.where(total > 0, g_a * g_b / safe, 0.0)
+
+
+def _orifice_flow(dp, g_bleed, k_orifice, dp_smooth):
+    return g_bleed * dp + k_orifice * dp * (dp**2 + dp_smooth**2) ** -0.25
+
+
+def _orifice_coefficients(strut: Strut, c):
+    """Bleed conductance and orifice coefficient so that each damper passes half its flow through each path at
+    the reference velocity, where the pressure drop equals the linear damper's c v_ref / A."""
+    area = strut.piston_area
+    q_ref = area * strut.orifice_reference_velocity
+    dp_ref = c * strut.orifice_reference_velocity / area
+    g_bleed = 0.5 * q_ref / dp_ref
+    k_orifice = 0.5 * q_ref / jnp.sqrt(dp_ref)
+    return g_bleed, k_orifice, 1e-3 * dp_ref
+
+
+def cylinder_pressure(strut: Strut, valves, gas_pressures, displaced_flow):
+    """Cylinder pressure p_c (Pa) and branch flows (Q_1, Q_2) (m^3/s) from the flow balance Q_1 + Q_2 = Q.
+
+    Args:
+        strut: strut parameters.
+        valves: openings (bypass 1, bypass 2, valve 3), shape (..., 3).
+        gas_pressures: accumulator pressures (p_1, p_2), shape (..., 2), Pa.
+        displaced_flow: Q = A dx/dt, m^3/s, shape (...).
+    """
+    p1, p2 = gas_pressures[..., 0], gas_pressures[..., 1]
+    g1, g2d, g3 = _branch_conductances(strut, valves)
+    if strut.damper_law == "linear":
+        g2 = _series(g3, g2d)
+        pc = (displaced_flow + g1 * p1 + g2 * p2) / (g1 + g2)
+        return pc, jnp.stack([g1 * (pc - p1), g2 * (pc - p2)], axis=-1)
+    return _orifice_network(strut, valves, p1, p2, displaced_flow)
+
+
+def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
+    """Nonlinear dampers: solve sum_i q_i(p_c - p_i) = Q for p_c by Newton (monotone), implicit gradients.
+
+    Bypass valves and valve 3 remain linear restrictions. In branch 2, valve 3 and the damper are in series; the
+    branch flow solves q_damper(dp_d) = G_3 (p_c - p_2 - dp_d), an inner monotone solve.
+    """
+    area2 = strut.piston_area**2
+    c = jnp.asarray(strut.damper_coefficients, dtype=float)
+    cb = jnp.asarray(strut.bypass_coefficients, dtype=float)
+    gb, ko, dps = _orifice_coefficients(strut, c)
+    g_bypass = valves[..., :2] * area2 / cb
+    g3 = valves[..., 2] * area2 / strut.valve3_coefficient
+
+    def damper_flow(i, dp):
+        return _orifice_flow(dp, gb[i], ko[i], dps[i]) + g_bypass[..., i] * dp
+
+    def branch2_flow(dp_total):
+        # flow through valve 3 in series with damper 2: find the damper's share of the pressure drop
+        def residual(dp_d):
+            return damper_flow(1, dp_d) - g3 * (dp_total - dp_d)
+
+        def solve(f, x0):
+            def body(_, x):
+                r, dr = jax.jvp(f, (x,), (jnp.ones_like(x),))
+                return x - r / dr
+            return jax.lax.fori_loop(0, 30, body, x0)
+
+        dp_d = jax.lax.custom_root(residual, dp_total * 0.5, solve, lambda g, y: y / g(jnp.ones_like(y)))
+        return g3 * (dp_total - dp_d)
+
+    def residual(pc):
+        return damper_flow(0, pc - p1) + branch2_flow(pc - p2) - displaced_flow
+
+    def solve(f, x0):
+        def body(_, x):
+            r, dr = jax.jvp(f, (x,), (jnp.ones_like(x),))
+            return x - r / dr
+        return jax.lax.fori_loop(0, 40, body, x0)
+
+    # linear estimate with the bleed conductances as the starting point
+    g1, g2d, _ = _branch_conductances(strut, valves)
+    g2 = _series(g3, g2d)
+    pc0 = (displaced_flow + g1 * p1 + g2 * p2) / (g1 + g2)
+    pc = jax.lax.custom_root(residual, pc0, solve, lambda g, y: y / g(jnp.ones_like(y)))
+    return pc, jnp.stack([damper_flow(0, pc - p1), branch2_flow(pc - p2)], axis=-1)
+
+
+__all__ = [
+    "DAMPER_LAWS",
+    "Charge",
+    "Strut",
+    "charge",
+    "cylinder_pressure",
+    "end_stop_energy",
+    "end_stop_force",
+    "static_pressure",
+]
