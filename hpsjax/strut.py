@@ -83,7 +83,7 @@ class Strut:
     bump_stop_stiffness: float = 2.0e6  # N/m
     bump_stop_transition: float = 0.005  # m
     atmospheric_pressure: float = STANDARD_ATMOSPHERE  # Pa
-    gas: GasModel = GasModel()
+    gas: GasModel = GasModel()  # noqa: RUF009 (frozen, so a shared default is safe)
     damper_law: str = _static("linear")
     orifice_reference_velocity: float = 0.5  # m/s
 
