@@ -558,6 +558,29 @@ def belgian_paving(
     return SampledProfile(distance, (random_part + cobbles) * _start_ramp(distance, ramp_length))
 
 
+def enveloped(profile: SampledProfile, contact_length: float = 0.2) -> SampledProfile:
+    """The profile seen by a tyre: a moving average over the contact-patch length (base-length filter).
+
+    A point-contact tyre follows every sharp joint between paving stones, which a real tyre bridges; averaging
+    over the contact length L is the simplest enveloping model (Gillespie, *Fundamentals of Vehicle Dynamics*,
+    1992, ch. 5; the "moving average" tyre filter of ISO 8608 practice). Requires a uniform grid.
+
+    Args:
+        profile: a uniformly sampled profile.
+        contact_length: L, m (passenger-car and light-truck tyres: about 0.15-0.25 m).
+    """
+    check_positive("contact_length", contact_length, "m")
+    distance = np.asarray(profile.grid_distance)
+    height = np.asarray(profile.grid_height)
+    spacing = np.diff(distance)
+    if not np.allclose(spacing, spacing[0], rtol=1e-6):
+        raise ValueError("enveloped() needs a uniformly sampled profile")
+    n = max(1, int(round(contact_length / spacing[0])))
+    kernel = np.ones(n) / n
+    padded = np.concatenate([np.full(n // 2, height[0]), height, np.full(n - 1 - n // 2, height[-1])])
+    return SampledProfile(distance, np.convolve(padded, kernel, mode="valid"))
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Measured profiles
 

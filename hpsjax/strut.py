@@ -73,7 +73,7 @@ class Strut:
     piston_area: float = 1.9635e-3  # m^2
     accumulator_volumes: jax.Array = (1.0e-4, 4.0e-4)  # m^3
     damper_coefficients: jax.Array = (3000.0, 3000.0)  # N s/m
-    bypass_coefficients: jax.Array = (500.0, 500.0)  # N s/m
+    bypass_coefficients: jax.Array = (3000.0, 3000.0)  # N s/m
     valve3_coefficient: float = 100.0  # N s/m
     bypass_valves_open: jax.Array = (0.0, 0.0)  # fraction open
     valve3_open: float = 1.0  # fraction open
