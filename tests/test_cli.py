@@ -1,0 +1,374 @@
+"""Tests of the `hpsjax simulate` command and hpsjax.config: example configs, physics limits, bad input.
+
+Runs that share a vehicle model, gas model and number of steps share one compilation, so most runs here use the
+6000 steps of configs/bump.toml.
+"""
+
+import inspect
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hpsjax
+from hpsjax import config, road
+from hpsjax.cli import main
+from hpsjax.config import ConfigError, SimulationError, load_config, run, run_config
+from hpsjax.gas import GasModel
+from hpsjax.simulate import Excitation, simulate, summary_metrics
+from hpsjax.strut import Strut
+from hpsjax.vehicle import QuarterCar
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+EXAMPLES = ["bump", "csv", "sine", "iso8608_quarter_car", "roll_plane_dlc"]
+REQUIRED_METRICS = [
+    "max_compression",
+    "max_extension",
+    "peak_gas_pressure",
+    "peak_gas_temperature",
+    "rms_sprung_acceleration",
+    "wk_rms_sprung_acceleration",
+    "min_tyre_force",
+]
+ROLL_METRICS = ["rms_roll_angle", "peak_roll_angle"]
+BUMP = (CONFIGS / "bump.toml").read_text()
+
+
+def edited(text: str, section: str, **changes) -> str:
+    """`text` with keys of `[section]` replaced, added (value given) or removed (value None)."""
+    lines = text.splitlines()
+    start = lines.index(f"[{section}]")
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("[")), len(lines))
+    body = [
+        line
+        for line in lines[start + 1 : end]
+        if not any(re.match(rf"{key}\s*=", line) for key in changes)
+    ]
+    body += [f"{key} = {value}" for key, value in changes.items() if value is not None]
+    return "\n".join(lines[: start + 1] + body + lines[end:]) + "\n"
+
+
+def write(tmp_path: Path, text: str, name: str = "run.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "hpsjax", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+        check=False,
+    )
+
+
+# ----- the command ---------------------------------------------------------------------------------------
+
+
+def test_version():
+    result = cli("--version")
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"hpsjax {hpsjax.__version__}"
+
+
+def test_cli_bad_config_subprocess(tmp_path):
+    cfg = write(tmp_path, edited(BUMP, "strut", accumulator_volumes="[-1e-4, 4e-4]"))
+    out = tmp_path / "out.json"
+    result = cli("simulate", str(cfg), "--json", str(out), "--plot", str(tmp_path / "out.png"))
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "[strut] accumulator_volumes" in lines[0], result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.toml"]
+
+
+# ----- example configurations -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", EXAMPLES)
+def test_example_configs_run(name, tmp_path):
+    out = tmp_path / f"{name}.json"
+    payload = run_config(CONFIGS / f"{name}.toml", json_path=out)
+    written = json.loads(out.read_text())
+    assert written == json.loads(json.dumps(payload))
+    metrics = written["metrics"]
+    roll_plane = written["config"]["vehicle"]["model"] == "roll-plane"
+    for key in REQUIRED_METRICS + (ROLL_METRICS if roll_plane else []):
+        assert isinstance(metrics[key], float) and math.isfinite(metrics[key]), key
+    assert all(math.isfinite(v) for v in metrics.values())
+    assert metrics["min_gas_volume"] > 0
+    assert set(written) >= {"metrics", "config", "hpsjax_version", "n_steps", "dt"}
+    assert written["n_steps"] == round(written["config"]["road"]["duration"] / written["dt"])
+    assert metrics["peak_gas_pressure"] >= written["config"]["static"]["gas_pressure"]
+    assert (
+        metrics["peak_gas_temperature"] >= written["config"]["strut"]["ambient_temperature"] - 1e-9
+    )
+
+
+def test_config_echo_fills_defaults():
+    spec = load_config(CONFIGS / "roll_plane_dlc.toml")
+    echo = spec.resolved
+    assert echo["vehicle"]["strut_spacing"] is None and echo["vehicle"]["roll_inertia"] == 700.0
+    assert echo["strut"]["bump_travel"] == Strut().bump_travel
+    assert echo["strut"]["valve3_open"] == 1.0 and echo["strut"]["bypass_valves_open"] == [0.0, 0.0]
+    assert echo["manoeuvre"]["speed"] == echo["road"]["speed"] == 12.5
+    assert spec.n_steps == round(echo["road"]["duration"] / 1e-3)  # the manoeuvre's duration
+    assert len(echo["static"]["gas_volumes"]) == 2
+    csv = load_config(CONFIGS / "csv.toml").resolved["road"]["path"]
+    assert Path(csv) == (CONFIGS / "profile_example.csv").resolve()
+
+
+def test_plot_of_roll_plane(tmp_path):
+    spec = load_config(CONFIGS / "roll_plane_dlc.toml")
+    trajectory, _ = run(spec)
+    config.write_plot(spec, trajectory, tmp_path / "dlc.png")
+    assert (tmp_path / "dlc.png").read_bytes()[:4] == b"\x89PNG"
+
+
+# after the examples, so that the library call below reuses their compilation
+def test_cli_bump_run_matches_library_call(tmp_path):
+    out = tmp_path / "bump.json"
+    result = cli("simulate", str(CONFIGS / "bump.toml"), "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["bump.json"]  # no temporaries left
+    payload = json.loads(out.read_text())
+    assert payload["hpsjax_version"] == hpsjax.__version__
+    assert payload["n_steps"] == 6000 and payload["dt"] == 5e-4
+
+    # the same run written out by hand with the library
+    dt, n = 5e-4, 6000
+    vehicle = QuarterCar(sprung_mass=600.0, unsprung_mass=80.0, tyre_stiffness=400e3)
+    strut = Strut(
+        piston_area=1.9635e-3,
+        accumulator_volumes=(1e-4, 4e-4),
+        damper_coefficients=(3000.0, 3000.0),
+        valve3_open=1.0,
+        bypass_valves_open=(0.0, 0.0),
+        gas=GasModel("bwr-ee", thermal_time_constant=6.0, ambient_temperature=293.15),
+    )
+    height, rate = road.sample_road(
+        road.HalfCosineBump(height=0.03, length=1.0, start=1.0), 5.0, dt, n
+    )
+    excitation = Excitation(height[None], rate[None], jnp.zeros(2 * n + 1))
+    expected = summary_metrics(simulate(vehicle, strut, excitation, dt), dt)
+    for name, value in expected.items():
+        assert payload["metrics"][name] == pytest.approx(float(value), rel=1e-9, abs=1e-12), name
+
+
+def test_cli_plot_writes_png(tmp_path):
+    out, png = tmp_path / "bump.json", tmp_path / "bump.png"
+    assert (
+        main(["simulate", str(CONFIGS / "bump.toml"), "--json", str(out), "--plot", str(png)]) == 0
+    )
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "bump.json",
+        "bump.png",
+    ]  # no temporaries left
+
+
+# ----- physics of the runs ---------------------------------------------------------------------------------
+
+
+def bump_run(tmp_path, **road_changes):
+    text = BUMP
+    vehicle = {k: road_changes.pop(k) for k in ["tyre_stiffness"] if k in road_changes}
+    solver = {k: road_changes.pop(k) for k in ["dt"] if k in road_changes}
+    text = edited(
+        edited(edited(text, "road", **road_changes), "vehicle", **vehicle), "solver", **solver
+    )
+    spec = load_config(write(tmp_path, text))
+    trajectory, metrics = run(spec)
+    return spec, {k: np.asarray(v) for k, v in trajectory.history.items()}, metrics
+
+
+def test_bump_metrics_within_geometric_bounds(tmp_path):
+    _, _, m = bump_run(tmp_path)
+    static_tyre_deflection = 600.0 * 9.81 / 400e3 + 80.0 * 9.81 / 400e3
+    assert 0.0 < m["max_compression"] < 0.03 + static_tyre_deflection
+    assert (
+        m["min_tyre_force"] > 0.0
+    )  # in contact, so the unsprung mass cannot rise above road + deflection
+
+
+def test_slow_bump_is_quasi_static(tmp_path):
+    # 30 mm over 2 m at 0.2 m/s: a 10 s event, far below the 1.2 Hz body mode; the static load does not change,
+    # so the strut keeps its static length and the body follows the road.
+    _, h, m = bump_run(tmp_path, speed=0.2, length=2.0, start=0.2, duration=12.0, dt=2e-3)
+    assert m["max_compression"] < 5e-4 and m["max_extension"] < 5e-4
+    assert h["body_position"][0].max() == pytest.approx(0.03, abs=5e-4)
+    assert m["rms_sprung_acceleration"] < 0.01
+
+
+def test_rigid_tyre_wheel_follows_road(tmp_path):
+    # tyre 100 x stiffer and the tyre stays in contact: the wheel follows the road, so compression = road - body
+    spec, h, m = bump_run(tmp_path, tyre_stiffness=4e7, speed=2.0)
+    assert m["min_tyre_force"] > 0.0
+    road_height = np.asarray(spec.excitation.road_height)[0, : 2 * spec.n_steps : 2]
+    residual = h["compression"][0] + h["body_position"][0] - road_height
+    assert np.max(np.abs(residual)) < 3e-4  # the tyre deflects (F - F_static)/k_t < 0.3 mm
+    assert m["max_compression"] > 0.3 * 0.03
+
+
+def test_flat_road_stays_at_static_equilibrium(tmp_path):
+    text = edited(BUMP, "road", height=None, length=None, start=None, kind='"flat"')
+    _, m = run(load_config(write(tmp_path, text)))
+    assert m["max_compression"] < 1e-9 and m["max_extension"] < 1e-9
+    assert m["rms_sprung_acceleration"] < 1e-6
+
+
+def test_roll_plane_symmetric_bump_does_not_roll(tmp_path):
+    dlc = CONFIGS / "roll_plane_dlc.toml"
+    head = dlc.read_text().split("[road]")[0]
+    # as many steps as the double lane change (dt = 1 ms), so that the run reuses its compilation
+    duration = load_config(dlc).n_steps * 1e-3
+    road_text = (
+        f'[road]\nkind = "bump"\nheight = 0.03\nlength = 1.0\nstart = 1.0\nspeed = 5.0\n'
+        f"duration = {duration!r}\n"
+    )
+    head += "[solver]\ndt = 1e-3\n"
+    both = run(load_config(write(tmp_path, head + road_text)))[1]
+    assert both["peak_roll_angle"] < 1e-9
+    trajectory, left = run(load_config(write(tmp_path, head + road_text + 'tracks = "left"\n')))
+    assert left["peak_roll_angle"] > 1e-3
+    roll = np.asarray(trajectory.history["body_position"][1])
+    first = roll[np.argmax(np.abs(roll) > 1e-4)]
+    assert first > 0  # a bump under the left wheel lifts the left side first (positive roll)
+
+
+# ----- bad configurations -----------------------------------------------------------------------------------
+
+BAD = {
+    "unknown section": (BUMP + "\n[stut]\npiston_area = 1e-3\n", "[stut]"),
+    "unknown key": (edited(BUMP, "strut", acumulator_volumes="[1e-4, 4e-4]"), "acumulator_volumes"),
+    "top-level key": ("dt = 1e-3\n" + BUMP, "dt"),
+    "missing key": (edited(BUMP, "vehicle", sprung_mass=None), "[vehicle] sprung_mass"),
+    "missing speed": (edited(BUMP, "road", speed=None), "[road] speed"),
+    "wrong type": (edited(BUMP, "strut", piston_area='"big"'), "[strut] piston_area"),
+    "bool for mass": (edited(BUMP, "vehicle", sprung_mass="true"), "[vehicle] sprung_mass"),
+    "list length": (
+        edited(BUMP, "strut", accumulator_volumes="[1e-4]"),
+        "[strut] accumulator_volumes",
+    ),
+    "negative volume": (
+        edited(BUMP, "strut", accumulator_volumes="[-1e-4, 4e-4]"),
+        "[strut] accumulator_volumes",
+    ),
+    "valve range": (edited(BUMP, "strut", valve3_open="1.5"), "[strut] valve3_open"),
+    "gas model": (edited(BUMP, "strut", gas_model='"bwr-e"'), "[strut] gas_model"),
+    "temperature": (
+        edited(BUMP, "strut", ambient_temperature="10.0"),
+        "[strut] ambient_temperature",
+    ),
+    "tyre stiffness": (edited(BUMP, "vehicle", tyre_stiffness="0"), "[vehicle] tyre_stiffness"),
+    "dt zero": (edited(BUMP, "solver", dt="0.0"), "[solver] dt"),
+    "dt negative": (edited(BUMP, "solver", dt="-5e-4"), "[solver] dt"),
+    "duration": (edited(BUMP, "road", duration="-1.0"), "[road] duration"),
+    "duration short": (edited(BUMP, "road", duration="1e-4"), "[road] duration"),
+    "bump length": (edited(BUMP, "road", length="-1.0"), "[road] length"),
+    "road key of other kind": (edited(BUMP, "road", amplitude="0.01"), "[road] amplitude"),
+    "bump out of reach": (edited(BUMP, "road", start="100.0"), "[road] start"),
+    "roll key on quarter car": (
+        edited(BUMP, "vehicle", roll_inertia="700.0"),
+        "[vehicle] roll_inertia",
+    ),
+    "manoeuvre on quarter car": (
+        BUMP + '\n[manoeuvre]\nkind = "double-lane-change"\n',
+        "[manoeuvre]",
+    ),
+    "gas used up, valve 3 closed": (
+        edited(BUMP, "strut", valve3_open="false"),
+        "[strut] accumulator_volumes",
+    ),
+    "gas used up, valve 3 open": (
+        edited(BUMP, "strut", accumulator_volumes="[5e-5, 1e-4]"),
+        "[strut] accumulator_volumes",
+    ),
+    "road class": (
+        edited(
+            BUMP, "road", height=None, length=None, start=None, kind='"iso8608"', road_class='"Z"'
+        ),
+        "[road] road_class",
+    ),
+    "csv missing": (
+        edited(BUMP, "road", height=None, length=None, start=None, kind='"csv"', path='"nope.csv"'),
+        "[road] path",
+    ),
+    "invalid toml": ("[vehicle\nmodel = 1\n", "invalid TOML"),
+    # dt far beyond RK4's stability limit for the tyre mode: the run diverges (same 6000 steps as bump.toml)
+    "diverging run": (
+        edited(edited(BUMP, "solver", dt="0.05"), "road", duration="300.0"),
+        "simulation failed",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_bad_config_fails_cleanly(case, tmp_path, capsys):
+    text, key = BAD[case]
+    cfg = write(tmp_path, text)
+    out, png = tmp_path / "out.json", tmp_path / "out.png"
+    code = main(["simulate", str(cfg), "--json", str(out), "--plot", str(png)])
+    err = capsys.readouterr().err
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert key in lines[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "run.toml"
+    ]  # nothing written, no temporaries
+
+
+def test_missing_config_file_and_output_folder(tmp_path, capsys):
+    assert main(["simulate", str(tmp_path / "none.toml"), "--json", str(tmp_path / "o.json")]) == 2
+    assert "not found" in capsys.readouterr().err
+    cfg = write(tmp_path, BUMP)
+    assert main(["simulate", str(cfg), "--json", str(tmp_path / "missing" / "o.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--json" in err and len(err.strip().splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.toml"]
+
+
+def test_unknown_key_suggests_the_close_match(tmp_path):
+    with pytest.raises(ConfigError, match=r"did you mean 'accumulator_volumes'"):
+        load_config(write(tmp_path, edited(BUMP, "strut", acumulator_volumes="[1e-4, 4e-4]")))
+    with pytest.raises(ConfigError, match=r"did you mean 'strut'"):
+        load_config(write(tmp_path, BUMP + "\n[stut]\n"))
+
+
+def test_used_up_gas_volume_in_a_run_is_an_error():
+    spec = load_config(CONFIGS / "bump.toml")
+    trajectory, _ = run(spec)
+    volume = np.asarray(trajectory.history["gas_volume"]).copy()
+    volume[0, 0, 1234] = -1e-6
+    broken = trajectory._replace(history=trajectory.history | {"gas_volume": jnp.asarray(volume)})
+    with pytest.raises(SimulationError, match=r"gas volume .* at t = 0.617 s"):
+        config._check_trajectory(broken, spec.dt)
+
+
+# ----- the schema agrees with the library and the docs -------------------------------------------------------
+
+
+def test_road_kinds_match_the_road_module():
+    # road._ROAD_KINDS is the table behind road.make_road; the config must offer the same kinds and parameters
+    assert set(config.ROAD_KIND_OPTIONS) == set(road._ROAD_KINDS)
+    for kind, options in config.ROAD_KIND_OPTIONS.items():
+        accepted = set(inspect.signature(road._ROAD_KINDS[kind]).parameters) - {"self"}
+        assert {o.key for o in options} <= accepted, kind
+
+
+def test_reference_doc_is_generated_from_the_schema():
+    text = (ROOT / "docs" / "sections" / "config_reference.md").read_text()
+    block = text.split(config.REFERENCE_BEGIN, 1)[1].split(config.REFERENCE_END, 1)[0]
+    assert block.strip() == config.reference_markdown().strip(), (
+        "regenerate with: .venv/bin/python -c 'from hpsjax.config import write_reference; write_reference()'"
+    )
