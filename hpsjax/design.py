@@ -258,13 +258,13 @@ def handling_study(*, dt: float = 1e-3, speed: float | None = None, gas: str = "
                  box=box, constraints=constraints)
 
 
-def ride_study(handling_design: dict, *, dt: float = 1e-3, duration: float = 10.0, speed: float = 20 / 3.6,
+def ride_study(handling_design: dict, *, dt: float = 1e-3, duration: float = 10.0, speed: float = 15 / 3.6,
                seed: int = 1, gas: str = "bwr-ee", box: Box | None = None,
                constraints: Constraints = Constraints()) -> Study:
     """Accumulator 2 volume and damper 2 for ride: valve 3 and bypass valves open, quarter car on Belgian paving.
 
     Accumulator 1 and damper 1 are taken from `handling_design`. Objective: ISO 2631-1 Wk-weighted RMS vertical
-    acceleration of the sprung mass (m/s^2). Default speed 20 km/h on the Belgian-paving proxy
+    acceleration of the sprung mass (m/s^2). Default speed 15 km/h on the Belgian-paving proxy
     (`hpsjax.road.belgian_paving`) as enveloped by a 0.2 m tyre contact patch (`hpsjax.road.enveloped`).
     """
     check_positive("dt", dt, "s")
@@ -467,7 +467,8 @@ def effective_damping_ratio(study: Study, design: dict, sprung_mass):
     """Damping ratio zeta = c/(2 sqrt(k m)) of the sprung mass on its strut, at the static state of `sprung_mass`.
 
     k is the strut's adiabatic small-amplitude stiffness A^2 (-dp/dV)_s summed over the connected accumulators
-    (vehicle frequencies are far above 1/tau, so the gas is nearly adiabatic; ideal-gas gamma at T_a), c the
+    (vehicle frequencies are far above 1/tau, so the gas is nearly adiabatic: ideal-gas gamma at T_a; 1 for the
+    isothermal models), c the
     equivalent linear wheel damping of the connected branches. Loads change k through the static pressure, not c
     (the IJCRT seed's point: a hydropneumatic suspension's damping ratio changes with load).
     """
@@ -477,7 +478,7 @@ def effective_damping_ratio(study: Study, design: dict, sprung_mass):
     nominal = study.vehicle.sprung_mass
     per_strut = GRAVITY * (1.0 if isinstance(study.vehicle, QuarterCar) else 0.5)
     ch = charge(strut, nominal * per_strut, sprung_mass * per_strut)
-    gamma = strut.gas.exponent() if strut.gas.name != "ideal-adiabatic" else strut.gas.exponent()
+    gamma = 1.0 if strut.gas.is_isothermal else strut.gas.exponent()
     open3 = strut.valve3_open
     volume = ch.static_volumes[0] + open3 * ch.static_volumes[1]
     k = gamma * ch.static_pressure * strut.piston_area**2 / volume
@@ -487,6 +488,56 @@ def effective_damping_ratio(study: Study, design: dict, sprung_mass):
     return c / (2 * jnp.sqrt(k * mass))
 
 
+def load_sweep(study: Study, design: dict, sprung_masses, *, chunk: int = 128) -> dict:
+    """Metric, penalised objective and feasibility of one design over many sprung masses (vmapped in chunks).
+
+    For a roll-plane study the masses are per axle; for a quarter car per corner.
+    """
+    masses = np.asarray(sprung_masses, dtype=float)
+    batched = jax.jit(jax.vmap(lambda m: study.evaluate(design, m)))
+    out = {"objective": [], "metric": [], "feasible": []}
+    for start in range(0, masses.size, chunk):
+        part = masses[start:start + chunk]
+        pad = chunk - part.size if masses.size > chunk else 0
+        j, aux = batched(jnp.asarray(np.concatenate([part, np.repeat(part[-1:], pad)])))
+        keep = slice(0, part.size)
+        out["objective"].append(np.asarray(j)[keep])
+        out["metric"].append(np.asarray(aux["metric"])[keep])
+        out["feasible"].append(np.asarray(aux["feasible"])[keep])
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def robust_gradient(study: Study, design: dict, sprung_masses, statistic: str = "p95") -> tuple[float, dict]:
+    """Value and gradient (forward mode) of a load statistic of the penalised objective w.r.t. the design."""
+    f = robust_objective(study, sprung_masses, statistic)
+    names = study.box.names
+    x = jnp.array([design[k] for k in names])
+
+    def g(vec):
+        return f(dict(zip(names, vec)))
+
+    value, jac = jax.jit(lambda v: (g(v), jax.jacfwd(g)(v)))(x)
+    return float(value), {k: float(d) for k, d in zip(names, jac)}
+
+
+def optimum_versus_load(study: Study, design: dict, variable: str, sprung_masses, n: int = 15) -> dict:
+    """For each sprung mass, the best value of one design variable on a log grid over its box (others fixed),
+    and the effective damping ratio of the given design at that mass: how the optimum shifts with load."""
+    values = np.geomspace(study.box.lower[variable], study.box.upper[variable], n)
+    masses = np.asarray(sprung_masses, dtype=float)
+
+    def one(m, v):
+        return study.objective({**design, variable: v}, m)
+
+    table = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(
+        jnp.asarray(masses), jnp.asarray(values))
+    table = np.nan_to_num(np.asarray(table), nan=np.inf)
+    zeta = jax.jit(jax.vmap(lambda m: effective_damping_ratio(study, design, m)))(jnp.asarray(masses))
+    return {"sprung_mass_kg": masses.tolist(), "variable": variable, "grid": values.tolist(),
+            "best_value": values[np.argmin(table, axis=1)].tolist(), "objective": table.tolist(),
+            "effective_damping_ratio": np.asarray(zeta).tolist()}
+
+
 __all__ = ["Box", "Constraints", "LoadDistribution", "OptimisationResult", "Study", "defender_roll_plane",
-           "effective_damping_ratio", "grid_search", "handling_study", "load_statistics", "optimise",
-           "ride_study", "robust_objective"]
+           "effective_damping_ratio", "forward_mode_gradient", "grid_search", "handling_study", "load_statistics",
+           "load_sweep", "optimise", "optimum_versus_load", "ride_study", "robust_gradient", "robust_objective"]

@@ -1,0 +1,123 @@
+"""The 4S4 design study: handling, then ride, then the Monte Carlo over vehicle loads.
+
+1. handling: accumulator 1 volume and damper 1 (valve 3 and bypass valves closed), RMS roll angle in an ISO 3888-1
+   double lane change on the roll-plane half car;
+2. ride: accumulator 2 volume and damper 2 with the handling result fixed (valve 3 and bypass valves open),
+   Wk-weighted RMS vertical acceleration of the quarter car on the Belgian-paving proxy;
+3. Monte Carlo: both objectives over sampled loads (empty to gross vehicle mass) at the optimum designs, robust
+   statistics and their gradients; optionally (--robust) re-optimise the ride design for the p95 over loads.
+
+    python optimise/design_4s4.py [--quick] [--json OUT] [--plot DIR] [--loads N] [--robust]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _common
+import handling
+import numpy as np
+import ride
+
+from hpsjax import design
+from hpsjax._progress import Progress
+
+
+def montecarlo(h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_dir: str | None) -> dict:
+    dist = design.LoadDistribution()
+    masses = dist.sample(n_loads, seed=2026)
+    hd = {"accumulator_1_volume": h["accumulator_1_volume_m3"],
+          "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"]}
+    rd = {"accumulator_2_volume": r["accumulator_2_volume_m3"],
+          "damper_2_coefficient": r["damper_2_coefficient_N_s_per_m"]}
+    hs = design.handling_study(dt=2e-3 if quick else 1e-3)
+    rs = design.ride_study(hd, duration=6.0 if quick else 10.0)
+    with Progress(4 + robust, "loads") as bar:
+        ride_sweep = design.load_sweep(rs, rd, masses)
+        bar.update(note="ride")
+        # the roll-plane model carries one axle: twice the corner's share of the sprung mass
+        handling_sweep = design.load_sweep(hs, hd, 2 * masses)
+        bar.update(note="handling")
+        p95, p95_grad = design.robust_gradient(rs, rd, masses[: min(n_loads, 64)], "p95")
+        bar.update(note="gradient of p95")
+        shift = design.optimum_versus_load(rs, rd, "damper_2_coefficient",
+                                           np.linspace(dist.empty, dist.gross, 6 if quick else 12),
+                                           n=9 if quick else 15)
+        bar.update(note="optimum vs load")
+        robust_result = None
+        if robust:
+            f = design.robust_objective(rs, masses[: min(n_loads, 32)], "p95")
+            res = design.optimise(rs, rd, steps=8 if quick else 25, objective=f)
+            robust_result = {"design": res.design, "p95_objective": res.objective,
+                             "simulations_per_evaluation": int(min(n_loads, 32))}
+            bar.update(note="robust optimum")
+    metric = ride_sweep["metric"]
+    out = {
+        "loads": int(n_loads),
+        "load_distribution": {"empty_sprung_mass_kg": dist.empty, "gross_sprung_mass_kg": dist.gross,
+                              "payload_fraction": f"Beta({dist.a}, {dist.b})", "per": "quarter-car corner"},
+        "objective_name": rs.metric,
+        "mean": float(np.mean(metric)),
+        "p95": float(np.quantile(metric, 0.95)),
+        "feasible_fraction": float(np.mean(ride_sweep["feasible"])),
+        "gradient_of_p95_penalised_objective": {"value": p95, "gradient": p95_grad,
+                                                 "loads_used": int(min(n_loads, 64))},
+        "handling": {"objective_name": hs.metric, "mean": float(np.mean(handling_sweep["metric"])),
+                     "p95": float(np.quantile(handling_sweep["metric"], 0.95)),
+                     "feasible_fraction": float(np.mean(handling_sweep["feasible"]))},
+        "optimum_versus_load": shift,
+        "robust_ride_design": robust_result,
+        "sprung_mass_kg": masses.tolist(),
+        "per_load_objective": metric.tolist(),
+    }
+    if plot_dir:
+        from _figures import distributions, load_shift
+
+        d = Path(plot_dir)
+        out["figures"] = [
+            distributions({"Wk RMS acceleration (ride)": (metric, "m/s^2"),
+                           "RMS roll angle (handling)": (np.degrees(handling_sweep["metric"]), "deg")},
+                          d / "montecarlo_distributions.png"),
+            load_shift(shift, d / "optimum_versus_load.png"),
+        ]
+    return out
+
+
+def main() -> None:
+    p = _common.parser(__doc__.splitlines()[0])
+    p.add_argument("--loads", type=int, help="number of sampled loads (default 64 quick, 1024 full)")
+    p.add_argument("--robust", action="store_true", help="also optimise the ride design for the p95 over loads")
+    args = p.parse_args()
+    n_loads = args.loads or (64 if args.quick else 1024)
+    if n_loads < 2:
+        raise ValueError(f"--loads = {n_loads} must be at least 2")
+    t0 = time.perf_counter()
+    h = handling.run(args.quick, args.plot)
+    hd = {"accumulator_1_volume": h["accumulator_1_volume_m3"],
+          "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"]}
+    r = ride.run(args.quick, hd, args.plot)
+    mc = montecarlo(h, r, n_loads, args.quick, args.robust, args.plot)
+    wall = time.perf_counter() - t0
+    rows = [
+        ("handling", "accumulator 1 volume", f"{h['accumulator_1_volume_m3'] * 1e3:.4g} L",
+         "damper 1", f"{h['damper_1_coefficient_N_s_per_m']:.0f} N s/m",
+         f"{h['objective']:.5g} rad", f"{h['grid']['best_objective']:.5g} rad"),
+        ("ride", "accumulator 2 volume", f"{r['accumulator_2_volume_m3'] * 1e3:.4g} L",
+         "damper 2", f"{r['damper_2_coefficient_N_s_per_m']:.0f} N s/m",
+         f"{r['objective']:.5g} m/s^2", f"{r['grid']['best_objective']:.5g} m/s^2"),
+    ]
+    print(_common.table(rows, ("setting", "volume", "value", "damper", "value", "gradient J", "grid J")))
+    print(f"Monte Carlo over {mc['loads']} loads: ride Wk RMS mean {mc['mean']:.4g}, p95 {mc['p95']:.4g} m/s^2; "
+          f"handling RMS roll mean {mc['handling']['mean']:.4g}, p95 {mc['handling']['p95']:.4g} rad")
+    print(f"wall time {wall:.1f} s")
+    if args.json:
+        _common.write_json(args.json, {"handling": h, "ride": r, "montecarlo": mc, "wall_time_s": wall,
+                                       "quick": bool(args.quick)})
+
+
+if __name__ == "__main__":
+    raise SystemExit(_common.main_guard(main))

@@ -1,0 +1,63 @@
+"""Ride setting of the 4S4: accumulator 2 volume and damper 2 that minimise Wk-weighted vertical acceleration.
+
+Valve 3 open, bypass valves open, quarter car on the Belgian-paving proxy, with accumulator 1 and damper 1 from
+the handling result (`--handling JSON`, default: run the handling optimisation first).
+
+    python optimise/ride.py [--quick] [--json OUT] [--plot DIR] [--handling HANDLING.json]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import _common
+import handling
+
+from hpsjax import design
+
+
+def run(quick: bool, handling_design: dict, plot_dir: str | None = None) -> dict:
+    study = design.ride_study(handling_design, duration=6.0 if quick else 10.0)
+    summary, result = handling.optimise_study(study, "ride", quick)
+    v1 = handling_design["accumulator_1_volume"]
+    summary.update(accumulator_2_volume_m3=result.design["accumulator_2_volume"],
+                   total_volume_m3=v1 + result.design["accumulator_2_volume"],
+                   damper_2_coefficient_N_s_per_m=result.design["damper_2_coefficient"],
+                   handling_design=handling_design)
+    if plot_dir:
+        from _figures import landscape, time_histories
+
+        d = Path(plot_dir)
+        summary["figures"] = [landscape(summary, "Ride: Wk-weighted RMS acceleration", d / "ride_landscape.png")]
+        t, acc = handling.time_history(study, {"start (box centre)": summary["start_design"],
+                                               "gradient optimum": result.design}, "body_acceleration", 0)
+        summary["figures"].append(time_histories(t, acc, "body acceleration [m/s^2]",
+                                                 "Belgian paving proxy: sprung-mass acceleration",
+                                                 d / "ride_acceleration.png"))
+    return summary
+
+
+def main() -> None:
+    p = _common.parser(__doc__.splitlines()[0])
+    p.add_argument("--handling", metavar="JSON", help="handling result (optimise/handling.py --json)")
+    args = p.parse_args()
+    if args.handling:
+        h = json.loads(Path(args.handling).read_text())
+    else:
+        h = handling.run(args.quick)
+    handling_design = {"accumulator_1_volume": h["accumulator_1_volume_m3"],
+                       "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"]}
+    summary = run(args.quick, handling_design, args.plot)
+    print(handling.report(summary, "ride"))
+    print(f"accumulator 2 volume {summary['accumulator_2_volume_m3'] * 1e3:.4g} L (total "
+          f"{summary['total_volume_m3'] * 1e3:.4g} L), damper 2 {summary['damper_2_coefficient_N_s_per_m']:.0f} N s/m")
+    if args.json:
+        _common.write_json(args.json, summary)
+
+
+if __name__ == "__main__":
+    raise SystemExit(_common.main_guard(main))
