@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from hpsjax import metrics
-from hpsjax._checks import check_positive
+from hpsjax._checks import check_positive, is_concrete
 from hpsjax.strut import Charge, Strut, charge, cylinder_pressure, end_stop_energy, end_stop_force
 from hpsjax.vehicle import GRAVITY, QuarterCar, RollPlane
 
@@ -194,6 +194,31 @@ def mechanical_energy(setup: Setup, y: VehicleState, road_height):
     return kinetic + gravity + tyre + stops + gas + s.atmospheric_pressure * jnp.sum(y.gas_volume)
 
 
+def equalisation_time_constant(setup: Setup, valves=None):
+    """Time constant of the pressure equalisation between the two accumulators at the static state, s.
+
+    With valve 3 open, accumulators 1 and 2 exchange oil through branch 1 and branch 2 in series: an RC mode with
+    tau = (R_1 + R_2) C_1 C_2/(C_1 + C_2), C_i = V_i/(n p_s) the gas compliance (n = 1.4, nearly adiabatic) and
+    R_i = 1/G_i the branch resistances. It is the stiffest mode of the strut; RK4 is stable for dt < 2.78 tau.
+    `inf` with valve 3 closed. `valves` (W, 3) defaults to fully open valves (the worst case a controller can set).
+    """
+    from hpsjax.strut import _branch_conductances, _series
+
+    s, ch = setup.strut, setup.charge
+    valves = jnp.ones((setup.vehicle.n_struts, 3)) if valves is None else valves
+    g1, g2d, g3 = _branch_conductances(s, valves)
+    g2 = _series(g3, g2d)
+    compliance = ch.static_volumes / (1.4 * ch.static_pressure[:, None])
+    c_series = compliance[:, 0] * compliance[:, 1] / (compliance[:, 0] + compliance[:, 1])
+    resistance = 1.0 / g1 + jnp.where(g2 > 0, 1.0 / jnp.where(g2 > 0, g2, 1.0), jnp.inf)
+    return jnp.min(resistance * c_series)
+
+
+# RK4's stability interval on the negative real axis is [-2.785, 0]; the pressure rises in compression and
+# shortens tau, so refuse time steps beyond 2 tau at the static state.
+_STABILITY_FACTOR = 2.0
+
+
 def _axpy(a, x, y):
     return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
 
@@ -276,6 +301,17 @@ def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, 
     strut.validate()
     if controller is None:
         controller, controller_params = passive_controller, strut.valve_commands()
+        worst_valves = jnp.broadcast_to(strut.valve_commands(), (vehicle.n_struts, 3))
+    else:
+        worst_valves = None
+    if is_concrete((vehicle, strut, dt)):
+        tau = float(equalisation_time_constant(make_setup(vehicle, strut), worst_valves))
+        if dt > _STABILITY_FACTOR * tau:
+            raise ValueError(
+                f"dt = {dt:g} s is outside the allowed range (0, {_STABILITY_FACTOR * tau:.3g}] s: the pressure "
+                f"equalisation between the accumulators (valve 3 and the damper branches) has a time constant "
+                f"of {tau:.3g} s, and RK4 is unstable beyond about 2.8 times that. Reduce dt, or raise "
+                f"valve3_coefficient or the damper/bypass coefficients")
     return _simulate_jit(vehicle, strut, excitation, dt, controller, controller_params, controller_state,
                          None if outputs is None else tuple(outputs))
 
@@ -319,5 +355,5 @@ def summary_metrics(trajectory: Trajectory, dt: float, *, window: tuple[float, f
     return out
 
 
-__all__ = ["Excitation", "Measurements", "Setup", "Trajectory", "VehicleState", "derivatives", "initial_state",
+__all__ = ["Excitation", "Measurements", "Setup", "Trajectory", "VehicleState", "derivatives", "equalisation_time_constant", "initial_state",
            "make_setup", "mechanical_energy", "passive_controller", "simulate", "summary_metrics"]
