@@ -1,0 +1,376 @@
+"""Verification of the RK4 simulation: order, SciPy Radau, energy balance, rest, stiffness, gradients, transforms.
+
+Excitations are analytic functions of time (Gaussian bumps, a Gaussian lateral-acceleration pulse), sampled at the
+half steps t_k = k dt/2 that the RK4 step uses, so the references below (a finer RK4, SciPy's Radau) see exactly
+the same continuous inputs.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.flatten_util import ravel_pytree
+from scipy.integrate import solve_ivp
+from scipy.special import erf
+
+from hpsjax import metrics
+from hpsjax import simulate as sim
+from hpsjax.gas import GAS_MODELS, GasModel
+from hpsjax.road import HalfCosineBump, sample_road
+from hpsjax.strut import Strut
+from hpsjax.vehicle import GRAVITY, QuarterCar, RollPlane
+
+
+def gaussian(t, height, centre, width, xp=np):
+    """h exp(-((t - t_c)/w)^2) and its time derivative (smooth, so the RK4 order is not spoiled by the input)."""
+    value = height * xp.exp(-(((t - centre) / width) ** 2))
+    return value, -2.0 * (t - centre) / width**2 * value
+
+
+def half_step_times(dt, duration):
+    n = round(duration / dt)
+    return n, 0.5 * dt * np.arange(2 * n + 1)
+
+
+def excitation(dt, duration, road, lateral=None, n_struts=1):
+    """Excitation from road(t, xp) -> (height, rate) of shape (W, ...) and lateral(t, xp) -> a_y, at half steps."""
+    _, t = half_step_times(dt, duration)
+    height, rate = road(t, np)
+    ay = np.zeros_like(t) if lateral is None else lateral(t, np)
+    shape = (n_struts, t.size)
+    return sim.Excitation(jnp.asarray(np.broadcast_to(height, shape)), jnp.asarray(np.broadcast_to(rate, shape)),
+                          jnp.asarray(ay))
+
+
+def final_inputs(ex):
+    return ex.road_height[:, -1], ex.road_rate[:, -1], ex.lateral_acceleration[-1]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Integrator order
+
+
+def test_rk4_converges_with_order_four():
+    strut = Strut(gas=GasModel("ideal-ee"))
+
+    def road(t, xp):
+        return gaussian(t, 0.04, 0.3, 0.05, xp)
+
+    duration, stride, reference_dt = 1.0, 4e-3, 1.25e-4  # errors compared on a common grid of 4 ms up to 1 s
+    n = round(duration / reference_dt)
+
+    def compression(dt):
+        # every run takes n steps (one compilation); the coarse ones simply run on past 1 s
+        history = sim.simulate(QuarterCar(), strut, excitation(dt, n * dt, road), dt,
+                               outputs=("compression",)).history["compression"][0]
+        return np.asarray(history)[: round(duration / dt) : round(stride / dt)]
+
+    reference = compression(reference_dt)
+    steps = np.array([4e-3, 2e-3, 1e-3])
+    errors = np.array([np.max(np.abs(compression(dt) - reference)) for dt in steps])
+    slope = np.polyfit(np.log(steps), np.log(errors), 1)[0]
+    assert 3.6 < slope < 4.4, (slope, errors)
+    assert errors[-1] < 1e-8  # m; measured 6e-9 against a peak compression of 4 cm
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Agreement with SciPy's Radau
+
+
+def roll_road(t, xp):
+    left = gaussian(t, 0.03, 0.3, 0.04, xp)
+    right = gaussian(t, 0.015, 0.35, 0.04, xp)
+    return xp.stack([left[0], right[0]]), xp.stack([left[1], right[1]])
+
+
+def roll_lateral(t, xp):
+    return gaussian(t, 3.0, 0.8, 0.15, xp)[0]
+
+
+CASES = {
+    "quarter-car": (QuarterCar(), lambda t, xp: tuple(v[None] for v in gaussian(t, 0.03, 0.3, 0.04, xp)), None),
+    "roll-plane": (RollPlane(), roll_road, roll_lateral),
+}
+
+
+def radau_history(vehicle, strut, road, lateral, dt, duration):
+    """Outputs at the RK4 sample times from SciPy's Radau on `derivatives` (state flattened, jitted RHS and
+    Jacobian), with the road and lateral acceleration as continuous functions of time."""
+    w = vehicle.n_struts
+    setup = sim.make_setup(vehicle, strut)
+    y0, unravel = ravel_pytree(sim.initial_state(setup))
+    commands = jnp.broadcast_to(strut.valve_commands(), (w, 3))
+
+    def lateral_at(t):
+        return 0.0 * t if lateral is None else lateral(t, jnp)
+
+    def evaluate(t, y):
+        height, rate = road(t, jnp)
+        return sim.derivatives(setup, unravel(y), height, rate, lateral_at(t), commands)
+
+    rhs = jax.jit(lambda t, y: ravel_pytree(evaluate(t, y)[0])[0])
+    n = round(duration / dt)
+    # Radau's own finite-difference Jacobian: it is evaluated only a few times on this problem
+    solution = solve_ivp(lambda t, y: np.asarray(rhs(t, y)), (0.0, duration), np.asarray(y0), method="Radau",
+                         rtol=1e-9, atol=1e-12, t_eval=dt * np.arange(n), first_step=1e-4)
+    assert solution.success, solution.message
+    outputs = jax.jit(jax.vmap(lambda t, y: evaluate(t, y)[1]))(jnp.asarray(solution.t), jnp.asarray(solution.y.T))
+    return sim.Trajectory({k: jnp.moveaxis(v, 0, -1) for k, v in outputs.items()}, None, setup)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_agrees_with_scipy_radau(case):
+    vehicle, road, lateral = CASES[case]
+    strut, dt, duration = Strut(), 1e-3, 1.2
+    ex = excitation(dt, duration, road, lateral, vehicle.n_struts)
+    rk4 = sim.simulate(vehicle, strut, ex, dt)
+    radau = radau_history(vehicle, strut, road, lateral, dt, duration)
+    ours, theirs = sim.summary_metrics(rk4, dt), sim.summary_metrics(radau, dt)
+    assert float(ours["min_tyre_force"]) > 0  # smooth case: no lift-off
+    names = ["max_compression", "peak_gas_pressure", "rms_sprung_acceleration", "wk_rms_sprung_acceleration",
+             "dynamic_tyre_load_rms"] + (["rms_roll_angle", "peak_roll_angle"] if case == "roll-plane" else [])
+    for name in names:
+        # issue 3 asks for 0.1 %; measured 1e-7 (RK4 at dt = 1 ms), so hold it to 1e-5
+        assert float(ours[name]) == pytest.approx(float(theirs[name]), rel=1e-5), name
+    comp, comp_ref = np.asarray(rk4.history["compression"]), np.asarray(radau.history["compression"])
+    assert np.max(np.abs(comp - comp_ref)) < 1e-5 * np.max(np.abs(comp_ref))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Energy balance
+
+
+# compiled: evaluated eagerly, the BWR internal energy and the network would dispatch op by op
+derivatives = jax.jit(sim.derivatives)
+mechanical_energy = jax.jit(sim.mechanical_energy)
+
+
+def energy_residual(vehicle, strut, ex, dt):
+    """Residual of int(P_in) dt = Delta E + int(P_diss) dt - int(Q_heat) dt (trapezoid on the step starts and the
+    final state), with P_in the road power plus, where the library reports it, the power of the manoeuvre."""
+    tr = sim.simulate(vehicle, strut, ex, dt)
+    setup, h = tr.setup, tr.history
+    commands = jnp.broadcast_to(strut.valve_commands(), (vehicle.n_struts, 3))
+    _, last = derivatives(setup, tr.final_state, *final_inputs(ex), commands)
+
+    def integral(name):
+        if name not in h:
+            return 0.0
+        power = np.append(np.asarray(h[name]), float(last[name]))
+        return dt * (power.sum() - 0.5 * (power[0] + power[-1]))
+
+    road_work = integral("road_power") + integral("manoeuvre_power")
+    e0 = mechanical_energy(setup, sim.initial_state(setup), ex.road_height[:, 0])
+    e1 = mechanical_energy(setup, tr.final_state, ex.road_height[:, -1])
+    dissipated = integral("dissipated_power")
+    residual = road_work - float(e1 - e0) - dissipated + integral("heat_to_gas")
+    return residual, road_work, dissipated, tr
+
+
+@pytest.mark.parametrize("tyre_damping", [0.0, 800.0])
+@pytest.mark.parametrize("gas", ["bwr-ee", "ideal-isothermal"])
+def test_energy_balance_quarter_car(gas, tyre_damping):
+    dt, duration = 2.5e-4, 1.0
+    ex = excitation(dt, duration, lambda t, xp: gaussian(t, 0.04, 0.3, 0.04, xp))
+    residual, road_work, dissipated, tr = energy_residual(QuarterCar(tyre_damping=tyre_damping),
+                                                          Strut(gas=GasModel(gas)), ex, dt)
+    assert float(jnp.min(tr.history["tyre_force"])) > 0  # no lift-off
+    gross = dt * np.sum(np.abs(np.asarray(tr.history["road_power"])))
+    assert road_work > 150.0 and gross > 400.0  # J: the road does real work, so the balance can fail
+    assert dissipated > 0.9 * road_work
+    # issue 3 asks for 0.5 %; measured 4e-10 of the road work
+    assert abs(residual) < 1e-6 * road_work, (residual, road_work)
+
+
+ROLL_ENERGY_CASES = {
+    # one-sided bump: the body rolls, and the gravity moment m g h sin(phi) stores m g h (1 - cos(phi))
+    "bump-left": (lambda t, xp: (xp.stack([gaussian(t, 0.04, 0.3, 0.04, xp)[0], 0.0 * t]),
+                                 xp.stack([gaussian(t, 0.04, 0.3, 0.04, xp)[1], 0.0 * t])), None, 0.5),
+    # flat road, a lateral-acceleration pulse: the manoeuvre's inertial load does the work
+    "lateral-pulse": (lambda t, xp: (xp.zeros((2,) + t.shape), xp.zeros((2,) + t.shape)),
+                      lambda t, xp: gaussian(t, 4.0, 0.6, 0.15, xp)[0], 1.2),
+}
+
+
+@pytest.mark.parametrize("case", list(ROLL_ENERGY_CASES))
+def test_energy_balance_roll_plane(case):
+    """The identity of `mechanical_energy`'s docstring for the roll plane (fails today: see the report)."""
+    road, lateral, duration = ROLL_ENERGY_CASES[case]
+    dt, vehicle = 2.5e-4, RollPlane()
+    ex = excitation(dt, duration, road, lateral, n_struts=2)
+    residual, road_work, dissipated, tr = energy_residual(vehicle, Strut(), ex, dt)
+    assert float(jnp.min(tr.history["tyre_force"])) > 0
+    assert dissipated > 150.0  # J
+    phi = float(tr.final_state.body_position[1])
+    roll_potential = vehicle.sprung_mass * GRAVITY * vehicle.cg_height_above_roll_axis * (1.0 - np.cos(phi))
+    # the same bound as the quarter car's (measured there: 4e-10)
+    assert abs(residual) < 1e-6 * dissipated, (
+        f"energy residual {residual:.4g} J of {dissipated:.4g} J dissipated (roll potential at the end "
+        f"m g h (1 - cos phi) = {roll_potential:.4g} J; road work {road_work:.4g} J)")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Rest stays at rest
+
+
+REST_CASES = [(gas, vehicle) for gas in GAS_MODELS for vehicle in (QuarterCar(), RollPlane())]
+REST_CASES.append(("bwr-ee", QuarterCar(nominal_sprung_mass=540.0)))  # charged at another load: static offset
+
+
+@pytest.mark.parametrize("gas, vehicle", REST_CASES,
+                         ids=[f"{g}-{type(v).__name__}{'-off-nominal' if v.nominal_sprung_mass else ''}"
+                              for g, v in REST_CASES])
+def test_rest_stays_at_rest(gas, vehicle):
+    dt, duration, w = 2e-3, 10.0, vehicle.n_struts
+    n, _ = half_step_times(dt, duration)
+    flat = sim.Excitation(jnp.zeros((w, 2 * n + 1)), jnp.zeros((w, 2 * n + 1)), jnp.zeros(2 * n + 1))
+    tr = sim.simulate(vehicle, Strut(gas=GasModel(gas)), flat, dt, outputs=("body_position", "compression"))
+    assert np.max(np.abs(np.asarray(tr.history["body_position"]))) < 1e-9
+    assert np.max(np.abs(np.asarray(tr.history["compression"]))) < 1e-9
+    assert np.max(np.abs(np.asarray(tr.final_state.unsprung_position))) < 1e-9
+    np.testing.assert_allclose(tr.final_state.gas_volume, tr.setup.charge.static_volumes, rtol=1e-10)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Valve 3 closed: the single-accumulator stiffness, from the body's free vibration
+
+
+def body_mode_frequency(spring, vehicle):
+    """Lower natural frequency (Hz) of the undamped two-mass model with strut spring `spring` and the tyre."""
+    k_t = vehicle.tyre_stiffness
+    stiffness = np.array([[spring, -spring], [-spring, spring + k_t]])
+    mass = np.diag([vehicle.sprung_mass, vehicle.unsprung_mass])
+    return np.sqrt(np.min(np.linalg.eigvals(np.linalg.solve(mass, stiffness)).real)) / (2 * np.pi)
+
+
+@pytest.mark.parametrize("valve3_open", [0.0, 1.0])
+def test_free_vibration_shows_the_connected_gas_volume(valve3_open):
+    vehicle = QuarterCar()
+    # light damping so that the damped frequency is the natural one (zeta < 1 %)
+    strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(100.0, 100.0), valve3_coefficient=10.0,
+                  valve3_open=valve3_open)
+    rise = 5e-4  # m, a smooth road step: small, so the gas spring is linear to 1 %
+
+    def road(t, xp):
+        return 0.5 * rise * (1 + erf((t - 0.1) / 0.02)), gaussian(t, rise / (0.02 * np.sqrt(np.pi)), 0.1, 0.02)[0]
+
+    dt, duration = 1e-3, 4.0
+    tr = sim.simulate(vehicle, strut, excitation(dt, duration, road), dt, outputs=("body_position",))
+    z = np.asarray(tr.history["body_position"][0]) - rise
+    t = dt * np.arange(z.size)
+    z, t = z[t > 0.4], t[t > 0.4]
+    crossing = np.nonzero(np.sign(z[1:]) != np.sign(z[:-1]))[0]
+    times = t[crossing] - z[crossing] * dt / (z[crossing + 1] - z[crossing])
+    measured = 0.5 * (len(times) - 1) / (times[-1] - times[0])
+    ch = tr.setup.charge
+    p, volumes, area = float(ch.static_pressure[0]), np.asarray(ch.static_volumes[0]), strut.piston_area
+    connected = volumes[0] if valve3_open == 0.0 else volumes.sum()
+    expected = body_mode_frequency(area**2 * p / connected, vehicle)
+    assert measured == pytest.approx(expected, rel=5e-3)
+    other = volumes.sum() if valve3_open == 0.0 else volumes[0]
+    assert abs(measured / body_mode_frequency(area**2 * p / other, vehicle) - 1) > 0.2
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Gradients against central finite differences, through a short run with bump-stop contact
+
+
+GRADIENT_DT, GRADIENT_STEPS = 1e-3, 400
+_, _GRADIENT_T = half_step_times(GRADIENT_DT, GRADIENT_DT * GRADIENT_STEPS)
+GRADIENT_ROAD = sim.Excitation(*(jnp.asarray(v[None]) for v in gaussian(_GRADIENT_T, 0.04, 0.15, 0.05)),
+                               jnp.zeros(_GRADIENT_T.size))
+GRADIENT_STRUT = Strut(bump_travel=0.025)
+PARAMETER_NAMES = ["V1", "V2", "c1", "c2", "bypass1", "bypass2", "valve3"]
+P0 = np.array([1e-4, 4e-4, 3000.0, 3000.0, 0.5, 0.5, 0.5])
+
+
+def gradient_strut(p):
+    return GRADIENT_STRUT.replace(accumulator_volumes=p[0:2], damper_coefficients=p[2:4], bypass_valves_open=p[4:6],
+                                  valve3_open=p[6])
+
+
+def gradient_metrics(p):
+    tr = sim.simulate(QuarterCar(), gradient_strut(p), GRADIENT_ROAD, GRADIENT_DT)
+    m = sim.summary_metrics(tr, GRADIENT_DT)
+    smooth = jnp.stack([m["wk_rms_sprung_acceleration"], metrics.rms(tr.history["compression"][0]),
+                        m["peak_gas_pressure"]])
+    return smooth, m
+
+
+def test_metric_gradients_match_finite_differences():
+    values, m = gradient_metrics(jnp.asarray(P0))
+    assert float(m["peak_end_stop_force"]) > 1000.0  # N: the bump stop is hit
+    assert float(m["min_tyre_force"]) > 0  # and the tyre stays on the road
+    jacobian = np.asarray(jax.jit(jax.jacfwd(lambda p: gradient_metrics(p)[0]))(jnp.asarray(P0)))
+    forward = jax.jit(lambda p: gradient_metrics(p)[0])
+    fd = np.zeros_like(jacobian)
+    for i, step in enumerate(1e-5 * P0):
+        e = np.zeros_like(P0)
+        e[i] = step
+        fd[:, i] = (np.asarray(forward(jnp.asarray(P0 + e))) - np.asarray(forward(jnp.asarray(P0 - e)))) / (2 * step)
+    relative = np.abs(jacobian - fd) / np.abs(fd)
+    assert np.all(np.abs(fd) * P0 > 1e-4 * np.asarray(values)[:, None])  # every sensitivity is resolvable
+    assert np.max(relative) < 1e-5, dict(zip(PARAMETER_NAMES, relative.max(axis=0)))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Transformations
+
+
+def test_vmap_equals_loop_and_no_recompilation():
+    dt = 1e-3
+    ex = excitation(dt, 0.3, lambda t, xp: gaussian(t, 0.04, 0.1, 0.03, xp))
+    volumes = jnp.array([[1.0e-4, 4.0e-4], [1.3e-4, 3.0e-4], [0.8e-4, 5.0e-4]])
+
+    def run(v, step=dt):
+        tr = sim.simulate(QuarterCar(), Strut(accumulator_volumes=v), ex, step, outputs=("compression", "gas_pressure"))
+        return tr.history
+
+    batched = jax.vmap(run)(volumes)
+    looped = [run(v) for v in volumes]
+    size = sim._simulate_jit._cache_size()
+    looped.append(run(volumes[0] * 1.1, 0.9 * dt))  # new parameter values and a new dt: the same compiled code
+    assert sim._simulate_jit._cache_size() == size
+    for name in ("compression", "gas_pressure"):
+        np.testing.assert_allclose(batched[name], np.stack([h[name] for h in looped[:3]]), rtol=1e-12, atol=0)
+    assert not np.allclose(looped[0]["compression"], looped[1]["compression"])
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Lift-off and bad inputs
+
+
+def test_lift_off_stays_finite():
+    dt, n = 5e-4, 2000
+    height, rate = sample_road(HalfCosineBump(0.12, 0.6, start=2.0), 15.0, dt, n)
+    ex = sim.Excitation(height[None], rate[None], jnp.zeros(2 * n + 1))
+    tr = sim.simulate(QuarterCar(tyre_damping=500.0), Strut(), ex, dt)
+    tyre = np.asarray(tr.history["tyre_force"][0])
+    assert tyre.min() == 0.0 and np.sum(tyre == 0.0) > 10  # airborne for several steps
+    for name, value in tr.history.items():
+        assert np.all(np.isfinite(np.asarray(value))), name
+    assert all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(tr.final_state))
+    assert np.all(np.isfinite(np.asarray(list(sim.summary_metrics(tr, dt).values()))))
+
+
+BAD_INPUTS = [
+    ("accumulator_volumes", {"strut": Strut(accumulator_volumes=(-1e-4, 4e-4))}),
+    ("damper_coefficients", {"strut": Strut(damper_coefficients=(3000.0, 0.0))}),
+    ("bypass_valves_open", {"strut": Strut(bypass_valves_open=(1.5, 0.0))}),
+    ("valve3_open", {"strut": Strut(valve3_open=1.5)}),
+    ("dt", {"dt": 0.0}),
+    ("dt", {"dt": -1e-3}),
+    ("sprung_mass", {"vehicle": QuarterCar(sprung_mass=-600.0)}),
+]
+
+
+@pytest.mark.parametrize("name, bad", BAD_INPUTS, ids=[f"{n}-{i}" for i, (n, _) in enumerate(BAD_INPUTS)])
+def test_bad_inputs_raise_before_compilation(name, bad, monkeypatch):
+    def must_not_compile(*args, **kwargs):
+        raise AssertionError("reached the jitted simulation")
+
+    monkeypatch.setattr(sim, "_simulate_jit", must_not_compile)
+    case = {"vehicle": QuarterCar(), "strut": Strut(), "dt": 1e-3} | bad
+    ex = sim.Excitation(jnp.zeros((1, 21)), jnp.zeros((1, 21)), jnp.zeros(21))
+    with pytest.raises(ValueError, match=rf"^{name} = "):
+        sim.simulate(case["vehicle"], case["strut"], ex, case["dt"])
