@@ -173,6 +173,9 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
         "body_position": y.body_position,
         # power terms for the energy balance, W
         "road_power": jnp.sum(tyre_force * road_rate),
+        # work of the manoeuvre's inertial load (the external load less its gravity part, which has a potential)
+        "manoeuvre_power": jnp.dot(v.external_load(y.body_position, lateral_acceleration)
+                                   - v.external_load(y.body_position, 0.0), y.body_velocity),
         "dissipated_power": jnp.sum(hydraulic_loss + tyre_loss),
         "heat_to_gas": jnp.sum(s.gas.heat_flow(mass, y.gas_volume, y.gas_temperature)),
     }
@@ -181,7 +184,8 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
 
 def mechanical_energy(setup: Setup, y: VehicleState, road_height):
     """Kinetic + gravitational + tyre + end-stop energy + gas stored energy + p_atm V (the rod-side atmosphere
-    does work p_atm dV), J. With `derivatives`' power terms: dE/dt = road_power - dissipated_power + heat_to_gas."""
+    does work p_atm dV), J. With `derivatives`' power terms:
+    dE/dt = road_power + manoeuvre_power - dissipated_power + heat_to_gas."""
     v, s, ch = setup.vehicle, setup.strut, setup.charge
     body_mass = v.body_mass()
     kinetic = 0.5 * jnp.sum(body_mass * y.body_velocity**2) + 0.5 * v.unsprung_mass * jnp.sum(y.unsprung_velocity**2)
@@ -191,6 +195,7 @@ def mechanical_energy(setup: Setup, y: VehicleState, road_height):
     compression = y.unsprung_position - v.strut_jacobian() @ y.body_position
     stops = jnp.sum(end_stop_energy(s, compression + ch.static_offset))
     gas = jnp.sum(s.gas.stored_energy(ch.gas_mass, y.gas_volume, y.gas_temperature))
+    gravity = gravity + v.external_potential(y.body_position)
     return kinetic + gravity + tyre + stops + gas + s.atmospheric_pressure * jnp.sum(y.gas_volume)
 
 

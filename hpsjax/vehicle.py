@@ -74,6 +74,10 @@ class QuarterCar:
     def external_load(self, q, lateral_acceleration):
         return jnp.zeros(1)
 
+    def external_potential(self, q):
+        """Potential energy of the conservative part of `external_load`, J (none for the quarter car)."""
+        return jnp.zeros(())
+
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
@@ -141,6 +145,10 @@ class RollPlane:
         moment = self.sprung_mass * self.cg_height_above_roll_axis * (
             lateral_acceleration * jnp.cos(phi) + GRAVITY * jnp.sin(phi))
         return jnp.stack([jnp.zeros_like(moment), moment])
+
+    def external_potential(self, q):
+        """Potential of the gravity part of `external_load` (m_s g h sin(phi)): m_s g h (cos(phi) - 1), J."""
+        return self.sprung_mass * GRAVITY * self.cg_height_above_roll_axis * (jnp.cos(q[1]) - 1.0)
 
 
 __all__ = ["GRAVITY", "QuarterCar", "RollPlane"]
