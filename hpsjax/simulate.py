@@ -106,7 +106,7 @@ def make_setup(vehicle: Vehicle, strut: Strut) -> Setup:
     loads = vehicle.strut_load(vehicle.sprung_mass)
     nominal_loads = vehicle.strut_load(nominal)
     # one strut design for all corners: the charge is a function of the load, evaluated per strut
-    ch = jax.vmap(lambda nl, l: charge(strut, nl, l))(nominal_loads, loads)
+    ch = jax.vmap(lambda nominal_load, load: charge(strut, nominal_load, load))(nominal_loads, loads)
     return Setup(vehicle=vehicle, strut=strut, charge=ch, static_tyre_force=loads + vehicle.unsprung_mass * GRAVITY)
 
 
@@ -360,5 +360,6 @@ def summary_metrics(trajectory: Trajectory, dt: float, *, window: tuple[float, f
     return out
 
 
-__all__ = ["Excitation", "Measurements", "Setup", "Trajectory", "VehicleState", "derivatives", "equalisation_time_constant", "initial_state",
+__all__ = ["Excitation", "Measurements", "Setup", "Trajectory", "VehicleState", "derivatives",
+           "equalisation_time_constant", "initial_state",
            "make_setup", "mechanical_energy", "passive_controller", "simulate", "summary_metrics"]

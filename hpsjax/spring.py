@@ -20,7 +20,8 @@ the loop area (work done on the spring per cycle, J) equals the heat the gas rej
 (`Qdot` = `GasModel.heat_flow`, positive into the gas). For small amplitude the thermal-time-constant model is
 the linear anelastic solid (Pourmovahed & Otis 1984), with complex stiffness
 
-    K(omega) = K_T (1 + i omega tau gamma)/(1 + i omega tau),   tan(delta) = (gamma - 1) omega tau/(1 + gamma omega^2 tau^2),
+    K(omega) = K_T (1 + i omega tau gamma)/(1 + i omega tau),
+    tan(delta) = (gamma - 1) omega tau/(1 + gamma omega^2 tau^2),
 
 K_T = -A^2 (dP/dV)_T the isothermal rate and gamma = c_p/c_v at the static state (the derivation holds for any
 equation of state: linearise dP = P_T dT + P_v dv and the energy equation, and use c_p - c_v = -T P_T^2/P_v).

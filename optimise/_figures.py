@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -47,6 +48,9 @@ def landscape(result: dict, title: str, path: Path) -> str:
     ax.plot(path_x[-1], path_y[-1], "*", color="tab:red", ms=14, label="gradient optimum")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        axis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
     ax.set_xlabel(_LABELS[nx][0])
     ax.set_ylabel(_LABELS[ny][0])
     ax.set_title(f"{title} (white line: feasible boundary)")

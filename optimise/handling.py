@@ -93,7 +93,8 @@ def main() -> None:
     summary = run(args.quick, args.plot)
     print(report(summary, "handling"))
     print(f"accumulator 1 volume {summary['accumulator_1_volume_m3'] * 1e3:.4g} L, damper 1 "
-          f"{summary['damper_1_coefficient_N_s_per_m']:.0f} N s/m, peak roll {np.degrees(summary['peak_roll_angle_rad']):.2f} deg")
+          f"{summary['damper_1_coefficient_N_s_per_m']:.0f} N s/m, "
+          f"peak roll {np.degrees(summary['peak_roll_angle_rad']):.2f} deg")
     if args.json:
         _common.write_json(args.json, summary)
 

@@ -14,7 +14,7 @@ from hpsjax.vehicle import QuarterCar
 DT = 2e-3
 
 
-def short_ride_study(constraints=design.Constraints(), height=0.04):
+def short_ride_study(constraints=None, height=0.04):
     n = 450  # 0.9 s
     z, zr = sample_road(HalfCosineBump(height, 1.0, 0.5), 5.0, DT, n)
     excitation = Excitation(jnp.asarray(z)[None], jnp.asarray(zr)[None], jnp.zeros(2 * n + 1))
@@ -25,7 +25,7 @@ def short_ride_study(constraints=design.Constraints(), height=0.04):
                         metric="wk_rms_vertical_acceleration_m_s2", metric_scale=1.0,
                         design_map={"accumulator_2_volume": ("accumulator_volumes", 1),
                                     "damper_2_coefficient": ("damper_coefficients", 1)},
-                        box=box, constraints=constraints)
+                        box=box, constraints=constraints or design.Constraints())
 
 
 def test_objective_gradient_matches_central_differences():

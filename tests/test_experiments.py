@@ -11,11 +11,11 @@ import pytest
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
-import gas_models
-import hysteresis
-import ijcrt_tables
-import spring_characteristics
-import thermal_damping
+import gas_models  # noqa: E402
+import hysteresis  # noqa: E402
+import ijcrt_tables  # noqa: E402
+import spring_characteristics  # noqa: E402
+import thermal_damping  # noqa: E402
 
 
 def run_main(module, tmp_path, *extra):

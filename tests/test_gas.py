@@ -187,7 +187,8 @@ def test_conformance_energy_identity_and_charge(name):
 def test_check_grads_on_gas_functions():
     # arguments and outputs scaled to order one, so that one finite-difference step suits both
     for f, scale in [(gas.bwr_pressure, 1e7), (gas.bwr_cv, 1e3), (gas.bwr_dpdt, 1e5), (gas.ideal_pressure, 1e7)]:
-        check_grads(lambda t, w: f(100 * t, 1e-3 * w) / scale, (3.1, 4.0), order=2, modes=("fwd", "rev"))
+        check_grads(lambda t, w, f=f, scale=scale: f(100 * t, 1e-3 * w) / scale, (3.1, 4.0), order=2,
+                    modes=("fwd", "rev"))
     check_grads(lambda t: gas.ideal_cv(100 * t) / 1e3, (3.1,), order=2, modes=("fwd", "rev"))
 
 
