@@ -369,12 +369,12 @@ def optimise(study: Study, start: dict | None = None, *, steps: int = 25, tolera
     evaluations = 0
     previous = None
     for i in range(steps):
-        u, state, value = step(u, state)
+        before = {k: float(v) for k, v in box.to_design(u).items()}
+        u, state, value = step(u, state)  # `value` is J at `before`
         info = optax.tree_utils.tree_get(state, "info")
         evaluations += 1 + int(info.num_linesearch_steps)
         value = float(value)
-        history.append({"iteration": i, "objective": value,
-                        "design": {k: float(v) for k, v in box.to_design(u).items()}})
+        history.append({"iteration": i, "objective": value, "design": before})
         if progress is not None:
             progress(i, value)
         if previous is not None and abs(previous - value) <= tolerance * abs(value):

@@ -105,12 +105,12 @@ def main() -> None:
     rows = [
         ("handling", "accumulator 1 volume", f"{h['accumulator_1_volume_m3'] * 1e3:.4g} L",
          "damper 1", f"{h['damper_1_coefficient_N_s_per_m']:.0f} N s/m",
-         f"{h['objective']:.5g} rad", f"{h['grid']['best_objective']:.5g} rad"),
+         f"{h['start_objective']:.5g}", f"{h['objective']:.5g} rad", f"{h['grid']['best_objective']:.5g} rad"),
         ("ride", "accumulator 2 volume", f"{r['accumulator_2_volume_m3'] * 1e3:.4g} L",
          "damper 2", f"{r['damper_2_coefficient_N_s_per_m']:.0f} N s/m",
-         f"{r['objective']:.5g} m/s^2", f"{r['grid']['best_objective']:.5g} m/s^2"),
+         f"{r['start_objective']:.5g}", f"{r['objective']:.5g} m/s^2", f"{r['grid']['best_objective']:.5g} m/s^2"),
     ]
-    print(_common.table(rows, ("setting", "volume", "value", "damper", "value", "gradient J", "grid J")))
+    print(_common.table(rows, ("setting", "volume", "value", "damper", "value", "start J", "gradient J", "grid J")))
     print(f"Monte Carlo over {mc['loads']} loads: ride Wk RMS mean {mc['mean']:.4g}, p95 {mc['p95']:.4g} m/s^2; "
           f"handling RMS roll mean {mc['handling']['mean']:.4g}, p95 {mc['handling']['p95']:.4g} rad")
     print(f"wall time {wall:.1f} s")

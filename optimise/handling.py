@@ -30,6 +30,7 @@ def _summarise(study, result, grid, start, t0) -> dict:
         "feasible": bool(result.aux["feasible"]),
         "constraints": {k: v for k, v in result.aux.items() if k not in ("metric", "feasible")},
         "start_design": start,
+        "start_objective": result.history[0]["objective"],
         "grid": {k: grid[k] for k in ("points", "best_objective", "best_design", "axes", "values", "feasible")},
         "simulations": {"gradient": result.evaluations, "grid": grid["points"],
                         "note": "gradient: value-and-gradient evaluations (forward mode, one simulation with its "
