@@ -1,0 +1,620 @@
+"""Semi-active control of the 4S4: a sensor model, valve-command strategies and a differentiable switching rule.
+
+Every controller is a pure function with the signature that `hpsjax.simulate.simulate` expects,
+
+    controller(measurements, state, params) -> (valve commands, shape (W, 3), in [0, 1]; new state),
+
+with the commands ordered (bypass 1, bypass 2, valve 3) and evaluated once per integration step (zero-order hold);
+they then pass through the strut's first-order valve lag `Strut.valve_time_constant`. All controllers share one
+state (`ControllerState`, from `initial_state`) and one parameter pytree (`ControllerParameters`), so they can be
+swapped, jitted, vmapped and differentiated alike.
+
+Sensor model (`SensorModel`, applied by every closed-loop controller). Each channel c of `Measurements` reads
+
+    y_k = x_k + sigma_c n_k,     n_k ~ N(0, 1) from jax.random.fold_in(noise_key, k)   (k: the step counter),
+    f_k = f_(k-1) + alpha (y_k - f_(k-1)),   alpha = 1 - exp(-dt/tau_s)                (first-order low-pass),
+
+so the noise is reproducible and independent of jit/vmap. The body's absolute heave velocity, which skyhook needs
+and no sensor gives directly, is estimated by a leaky integrator of the filtered heave acceleration,
+
+    v_k = exp(-dt/tau_l) v_(k-1) + tau_l (1 - exp(-dt/tau_l)) a_k,
+
+i.e. the integrator 1/s behind a first-order high-pass tau_l s/(1 + tau_l s) (corner 1/(2 pi tau_l), 0.16 Hz for
+tau_l = 1 s): it removes the accelerometer's bias drift at the price of phase lead below the corner. The absolute
+vertical velocity of the body at strut i adds the measured roll rate: v_body,i = v + y_i p, with y_i the lateral
+position of the strut (+s/2 left, -s/2 right; `lateral_positions`).
+
+Strategies (the 4S4 settings: "ride" = valve 3 open, bypass valves open (soft spring, low damping); "handling" =
+valve 3 closed, bypass valves closed (stiff spring, high damping); `ValveSettings`):
+
+- `fixed`: a constant blend of the two settings (the passive ride and handling settings, and the passive
+  compromises between them).
+- `switching`: the 4S4 rule (Els 2006; van der Westhuizen & Els 2015): switch to handling when the signal
+  s = |a_y| + k |p| (filtered lateral acceleration and roll rate) exceeds an upper threshold; switch back to ride
+  once s has stayed below a lower threshold for a hold time (hysteresis; the timer lives in the state). With
+  `SwitchingRule.relaxed` the comparisons are sigmoids (see `switching_update`), so that the scenario metrics are
+  differentiable in the thresholds, the hold time, the gain and the sharpness.
+- `skyhook`: two-state (on-off) skyhook (Karnopp, Crosby & Harwood 1974): high damping (bypass valves closed)
+  when v_body (v_body - v_wheel) > 0, else low damping; the spring stays in the ride setting (valve 3 open).
+- `relative_on_off`: the on-off damper of Rakheja & Sankar (1985), which uses only the suspension's relative
+  displacement and velocity: high damping when x_rel v_rel < 0 (the damper force opposes the spring force, so
+  the force transmitted to the body is reduced), low damping when x_rel v_rel > 0; spring in the ride setting.
+- `switching_skyhook`: the 4S4 rule for the spring (and high damping in handling), skyhook on the bypass valves
+  while in ride.
+
+References:
+    D. Karnopp, M. J. Crosby, R. A. Harwood, "Vibration control using semi-active force generators",
+    ASME J. Eng. Ind. 96(2) (1974) 619-626.
+    S. Rakheja, S. Sankar, "Vibration and shock isolation performance of a semi-active 'on-off' damper",
+    ASME J. Vib. Acoust. Stress Reliab. Des. 107 (1985) 398-403.
+    P. S. Els, "The ride comfort vs. handling compromise for off-road vehicles", PhD thesis, University of
+    Pretoria (2006), sec. 2.2-2.3 (suspension classes; Karnopp, Hoelscher & Huang, Rakheja & Sankar strategies).
+    Th. van der Westhuizen, P. S. Els, "Comparison of different gas models to calculate the spring force of a
+    hydropneumatic suspension", J. Terramechanics 57 (2015), sec. 1 (the 4S4 and its switching).
+
+The ride-and-handling scenario (`Scenario`, `scenario`, `scenario_metrics`) sits here as well: one run of the
+roll-plane half car over a rough two-track road with a double lane change in the middle scores ride comfort (on
+the straight parts) and handling (during the manoeuvre).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hpsjax import metrics
+from hpsjax._checks import check_positive, check_range
+from hpsjax.gas import GasModel
+from hpsjax.manoeuvre import DoubleLaneChange, double_lane_change, sample_lateral_acceleration
+from hpsjax.road import two_track_iso8608, sample_road
+from hpsjax.simulate import Excitation, Measurements, Trajectory, simulate
+from hpsjax.strut import Strut
+from hpsjax.vehicle import QuarterCar, RollPlane
+
+
+def _static(default):
+    return dataclasses.field(default=default, metadata={"static": True})
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Parameters and state
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ValveSettings:
+    """The two 4S4 settings as valve commands (bypass 1, bypass 2, valve 3), each in [0, 1].
+
+    Attributes:
+        ride: soft spring (valve 3 open), low damping (bypass valves open).
+        handling: stiff spring (valve 3 closed), high damping (bypass valves closed).
+    """
+
+    ride: jax.Array = (1.0, 1.0, 1.0)  # fraction open
+    handling: jax.Array = (0.0, 0.0, 0.0)  # fraction open
+
+    def blend(self, handling_fraction) -> jax.Array:
+        """Commands ride + f (handling - ride) for a handling fraction f (any shape), shape f.shape + (3,)."""
+        ride = jnp.asarray(self.ride, dtype=float)
+        handling = jnp.asarray(self.handling, dtype=float)
+        f = jnp.asarray(handling_fraction, dtype=float)[..., None]
+        return ride + f * (handling - ride)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SensorModel:
+    """Noise and low-pass filtering of the measurements (defaults: automotive MEMS-grade sensors).
+
+    Attributes:
+        low_pass_time_constant: tau_s of the first-order low-pass on every channel, s (5 ms: 32 Hz corner).
+        vertical_acceleration_noise: RMS white noise per sample on the heave accelerometer, m/s^2.
+        lateral_acceleration_noise: on the lateral accelerometer, m/s^2.
+        roll_rate_noise: on the roll-rate gyro, rad/s.
+        travel_noise: on each strut displacement transducer, m.
+        travel_velocity_noise: on each strut velocity signal, m/s.
+    """
+
+    low_pass_time_constant: float = 0.005  # s
+    vertical_acceleration_noise: float = 0.05  # m/s^2
+    lateral_acceleration_noise: float = 0.05  # m/s^2
+    roll_rate_noise: float = 0.005  # rad/s
+    travel_noise: float = 5e-4  # m
+    travel_velocity_noise: float = 0.01  # m/s
+
+    def noiseless(self) -> SensorModel:
+        """The same filter without noise."""
+        return dataclasses.replace(self, vertical_acceleration_noise=0.0, lateral_acceleration_noise=0.0,
+                                   roll_rate_noise=0.0, travel_noise=0.0, travel_velocity_noise=0.0)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SwitchingRule:
+    """The 4S4 ride/handling switching rule on s = |a_y| + k |p| (filtered lateral acceleration and roll rate).
+
+    Attributes:
+        upper_threshold: switch to handling when s exceeds it, m/s^2.
+        lower_threshold: s must stay below it for `hold_time` to switch back to ride, m/s^2.
+        hold_time: s.
+        roll_rate_gain: k, m/s^2 per rad/s (0: lateral acceleration alone).
+        sharpness: beta of the relaxed comparisons sigma(beta (x - x_0)/x_0) (dimensionless; only when relaxed).
+        relaxed: sigmoid comparisons (differentiable) instead of hard ones (static).
+    """
+
+    upper_threshold: float = 1.0  # m/s^2
+    lower_threshold: float = 0.5  # m/s^2
+    hold_time: float = 1.0  # s
+    roll_rate_gain: float = 0.0  # m/s^2 per rad/s
+    sharpness: float = 100.0  # (-)
+    relaxed: bool = _static(False)
+
+    def replace(self, **changes) -> SwitchingRule:
+        return dataclasses.replace(self, **changes)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ControllerParameters:
+    """Everything a controller needs besides its measurements and state.
+
+    Attributes:
+        time_step: the integration step dt of the simulation the controller runs in, s.
+        strut_lateral_positions: y_i of each strut relative to the roll axis, m, shape (W,) (+ left).
+        settings: the ride and handling valve commands.
+        sensors: the sensor model.
+        switching: the 4S4 switching rule.
+        skyhook_leak_time_constant: tau_l of the leaky integrator that estimates the body heave velocity, s.
+        fixed_handling_fraction: the blend of the settings used by `fixed` (0 ride, 1 handling).
+        noise_key: raw PRNG key (uint32, shape (2,)) of the sensor noise.
+    """
+
+    time_step: float  # s
+    strut_lateral_positions: jax.Array  # m, shape (W,)
+    settings: ValveSettings = ValveSettings()  # noqa: RUF009 (frozen)
+    sensors: SensorModel = SensorModel()  # noqa: RUF009
+    switching: SwitchingRule = SwitchingRule()  # noqa: RUF009
+    skyhook_leak_time_constant: float = 1.0  # s
+    fixed_handling_fraction: float = 0.0  # (-)
+    noise_key: jax.Array = dataclasses.field(default_factory=lambda: jax.random.key_data(jax.random.key(0)))
+
+    def replace(self, **changes) -> ControllerParameters:
+        return dataclasses.replace(self, **changes)
+
+    def validate(self) -> None:
+        """Raise `ValueError` naming the parameter for a value outside its physical range (concrete values)."""
+        check_positive("time_step", self.time_step, "s")
+        check_positive("sensors.low_pass_time_constant", self.sensors.low_pass_time_constant, "s")
+        for name in ("vertical_acceleration_noise", "lateral_acceleration_noise", "roll_rate_noise",
+                     "travel_noise", "travel_velocity_noise"):
+            check_range(f"sensors.{name}", getattr(self.sensors, name), "(SI)", lower=0.0, lower_inclusive=True)
+        check_positive("switching.upper_threshold", self.switching.upper_threshold, "m/s^2")
+        check_positive("switching.lower_threshold", self.switching.lower_threshold, "m/s^2")
+        check_positive("switching.hold_time", self.switching.hold_time, "s")
+        check_range("switching.roll_rate_gain", self.switching.roll_rate_gain, "m/s^2 per rad/s", lower=0.0,
+                    lower_inclusive=True)
+        check_positive("switching.sharpness", self.switching.sharpness, "(-)")
+        check_positive("skyhook_leak_time_constant", self.skyhook_leak_time_constant, "s")
+        check_range("fixed_handling_fraction", self.fixed_handling_fraction, "(-)", lower=0.0, upper=1.0,
+                    lower_inclusive=True)
+
+
+class ControllerState(NamedTuple):
+    """State shared by all controllers.
+
+    step: step counter k (int32; indexes the sensor noise).
+    filtered: the low-pass filtered measurements (a `Measurements`; its `time` is the raw time).
+    heave_velocity: leaky-integrated body heave velocity estimate, m/s.
+    handling_fraction: the switching rule's mode (0 ride, 1 handling; in between when relaxed).
+    time_below: time for which the switching signal has stayed below the lower threshold, s.
+    """
+
+    step: jax.Array
+    filtered: Measurements
+    heave_velocity: jax.Array
+    handling_fraction: jax.Array
+    time_below: jax.Array
+
+
+def lateral_positions(vehicle: QuarterCar | RollPlane) -> jax.Array:
+    """Lateral position y_i of each strut (m; + left): the roll column of the strut Jacobian, 0 for a quarter car."""
+    jac = vehicle.strut_jacobian()
+    return jac[:, 1] if jac.shape[1] > 1 else jnp.zeros(jac.shape[0])
+
+
+def parameters(vehicle: QuarterCar | RollPlane, time_step: float, *, seed: int = 0, **changes) -> ControllerParameters:
+    """`ControllerParameters` for `vehicle` at step `time_step` (s), noise from `seed`, other fields by keyword."""
+    check_positive("time_step", time_step, "s")
+    p = ControllerParameters(time_step=float(time_step), strut_lateral_positions=lateral_positions(vehicle),
+                             noise_key=jax.random.key_data(jax.random.key(seed)), **changes)
+    p.validate()
+    return p
+
+
+def initial_state(n_struts: int) -> ControllerState:
+    """The state at static rest: filters and estimates at zero, ride mode, below-threshold timer at zero."""
+    zero = jnp.zeros(())
+    meas = Measurements(time=zero, vertical_acceleration=zero, lateral_acceleration=zero, roll_rate=zero,
+                        travel=jnp.zeros(n_struts), travel_velocity=jnp.zeros(n_struts))
+    return ControllerState(step=jnp.zeros((), dtype=jnp.int32), filtered=meas, heave_velocity=zero,
+                           handling_fraction=zero, time_below=zero)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Sensing
+
+
+def sense(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """Noisy, low-pass filtered measurements and the updated heave-velocity estimate (equations in the module doc).
+
+    Returns:
+        (filtered `Measurements`, heave velocity estimate in m/s).
+    """
+    s = params.sensors
+    dt = params.time_step
+    key = jax.random.fold_in(params.noise_key, state.step)
+    keys = jax.random.split(key, 5)
+    w = measurements.travel.shape
+
+    def noisy(x, sigma, k):
+        return x + sigma * jax.random.normal(k, jnp.shape(x), dtype=jnp.result_type(float))
+
+    raw = Measurements(
+        time=measurements.time,
+        vertical_acceleration=noisy(measurements.vertical_acceleration, s.vertical_acceleration_noise, keys[0]),
+        lateral_acceleration=noisy(measurements.lateral_acceleration, s.lateral_acceleration_noise, keys[1]),
+        roll_rate=noisy(measurements.roll_rate, s.roll_rate_noise, keys[2]),
+        travel=noisy(jnp.broadcast_to(measurements.travel, w), s.travel_noise, keys[3]),
+        travel_velocity=noisy(jnp.broadcast_to(measurements.travel_velocity, w), s.travel_velocity_noise, keys[4]),
+    )
+    alpha = -jnp.expm1(-dt / s.low_pass_time_constant)
+    prev = state.filtered
+    filtered = Measurements(
+        time=measurements.time,
+        vertical_acceleration=prev.vertical_acceleration + alpha * (raw.vertical_acceleration
+                                                                    - prev.vertical_acceleration),
+        lateral_acceleration=prev.lateral_acceleration + alpha * (raw.lateral_acceleration
+                                                                  - prev.lateral_acceleration),
+        roll_rate=prev.roll_rate + alpha * (raw.roll_rate - prev.roll_rate),
+        travel=prev.travel + alpha * (raw.travel - prev.travel),
+        travel_velocity=prev.travel_velocity + alpha * (raw.travel_velocity - prev.travel_velocity),
+    )
+    tau = params.skyhook_leak_time_constant
+    decay = jnp.exp(-dt / tau)
+    heave_velocity = decay * state.heave_velocity + tau * (1.0 - decay) * filtered.vertical_acceleration
+    return filtered, heave_velocity
+
+
+def _advance(state: ControllerState, filtered, heave_velocity, handling_fraction=None, time_below=None):
+    return ControllerState(
+        step=state.step + 1, filtered=filtered, heave_velocity=heave_velocity,
+        handling_fraction=state.handling_fraction if handling_fraction is None else handling_fraction,
+        time_below=state.time_below if time_below is None else time_below)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The switching rule
+
+
+def switching_signal(filtered: Measurements, rule: SwitchingRule) -> jax.Array:
+    """s = |a_y| + k |p|, m/s^2 (filtered lateral acceleration a_y, roll rate p, gain k)."""
+    return jnp.abs(filtered.lateral_acceleration) + rule.roll_rate_gain * jnp.abs(filtered.roll_rate)
+
+
+def _smooth_above(x, threshold, sharpness):
+    return jax.nn.sigmoid(sharpness * (x - threshold) / threshold)
+
+
+def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule, time_step):
+    """One step of the 4S4 switching rule: (mode m, timer T) -> (m', T') from the signal s (m/s^2).
+
+    Hard rule (b, e in {0, 1}):
+
+        b = [s < s_low],   T' = b (T + dt),   e = [s > s_high],
+        m' = 1 if e, else 0 if T' >= t_hold, else m,
+
+    i.e. handling on an exceedance of the upper threshold, ride once s has stayed below the lower threshold for the
+    hold time; in between the mode is kept (hysteresis).
+
+    Relaxed rule (sharpness beta): the comparisons become sigmoids,
+
+        b = sigma(beta (s_low - s)/s_low),   e = sigma(beta (s - s_high)/s_high),   T' = b (T + dt),
+
+    and the release is a survival ratio: with S(T) = sigma(-beta (T - t_hold)/t_hold) (the smooth [T < t_hold]),
+
+        m' = e + (1 - e) [b S(T + dt)/S(T) + 1 - b] m.
+
+    While the signal stays below, the factors telescope to S(T)/S(0), so the mode is released smoothly around
+    T = t_hold (m = 1/2 there, independently of dt) instead of leaking a little at every step; a reset of the
+    timer (b -> 0) leaves m unchanged, as in the hard rule. The relaxed rule tends to the hard one as beta -> inf
+    (except at exact ties), and every quantity in it is differentiable in s_low, s_high, t_hold and beta.
+    """
+    if not rule.relaxed:
+        below = (signal < rule.lower_threshold).astype(float)
+        time_below = below * (time_below + time_step)
+        exceed = signal > rule.upper_threshold
+        release = time_below >= rule.hold_time
+        mode = jnp.where(exceed, 1.0, jnp.where(release, 0.0, handling_fraction))
+        return mode, time_below
+    beta = rule.sharpness
+    below = 1.0 - _smooth_above(signal, rule.lower_threshold, beta)
+    exceed = _smooth_above(signal, rule.upper_threshold, beta)
+
+    def log_survival(t):
+        return jax.nn.log_sigmoid(-beta * (t - rule.hold_time) / rule.hold_time)
+
+    survival_ratio = jnp.exp(log_survival(time_below + time_step) - log_survival(time_below))
+    mode = exceed + (1.0 - exceed) * (below * survival_ratio + 1.0 - below) * handling_fraction
+    return mode, below * (time_below + time_step)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Controllers
+
+
+def fixed(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """A passive setting: the constant blend `settings.blend(fixed_handling_fraction)` at every strut."""
+    w = measurements.travel.shape[0]
+    commands = jnp.broadcast_to(params.settings.blend(params.fixed_handling_fraction), (w, 3))
+    return commands, state._replace(step=state.step + 1)
+
+
+def switching(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """The 4S4 ride/handling switching rule (`switching_update`) on the filtered, noisy measurements."""
+    filtered, heave_velocity = sense(measurements, state, params)
+    mode, timer = switching_update(switching_signal(filtered, params.switching), state.handling_fraction,
+                                   state.time_below, params.switching, params.time_step)
+    w = measurements.travel.shape[0]
+    commands = jnp.broadcast_to(params.settings.blend(mode), (w, 3))
+    return commands, _advance(state, filtered, heave_velocity, mode, timer)
+
+
+def body_velocity(filtered: Measurements, heave_velocity, params: ControllerParameters) -> jax.Array:
+    """Estimated absolute vertical velocity of the body at each strut, v + y_i p, m/s, shape (W,)."""
+    return heave_velocity + jnp.asarray(params.strut_lateral_positions) * filtered.roll_rate
+
+
+def skyhook_high_damping(body_velocity_at_strut, travel_velocity) -> jax.Array:
+    """Two-state skyhook (Karnopp et al. 1974): 1 (high damping) where v_b (v_b - v_w) > 0, else 0.
+
+    The strut's travel velocity is the compression rate v_w - v_b, so v_b - v_w = -travel_velocity.
+    """
+    return (body_velocity_at_strut * (-travel_velocity) > 0).astype(float)
+
+
+def relative_high_damping(travel, travel_velocity) -> jax.Array:
+    """Rakheja & Sankar (1985) on-off rule: 1 (high damping) where x_rel v_rel < 0, else 0.
+
+    x_rel = -travel and v_rel = -travel_velocity, so x_rel v_rel = travel travel_velocity (sign-convention free).
+    """
+    return (travel * travel_velocity < 0).astype(float)
+
+
+def _damping_commands(high, params: ControllerParameters, spring_handling_fraction=0.0):
+    """Per-strut commands: bypass valves from the handling setting where `high`, else from the ride setting;
+    valve 3 from the blend of the settings at `spring_handling_fraction`."""
+    ride = jnp.asarray(params.settings.ride, dtype=float)
+    handling = jnp.asarray(params.settings.handling, dtype=float)
+    bypass = ride[:2] + high[:, None] * (handling[:2] - ride[:2])
+    valve3 = params.settings.blend(spring_handling_fraction)[..., 2]
+    return jnp.concatenate([bypass, jnp.broadcast_to(valve3, high.shape)[:, None]], axis=1)
+
+
+def skyhook(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """Two-state skyhook on the bypass valves, spring in the ride setting (valve 3 as in `settings.ride`)."""
+    filtered, heave_velocity = sense(measurements, state, params)
+    high = skyhook_high_damping(body_velocity(filtered, heave_velocity, params), filtered.travel_velocity)
+    return _damping_commands(high, params), _advance(state, filtered, heave_velocity)
+
+
+def relative_on_off(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """Rakheja & Sankar (1985) on-off damping on the bypass valves, spring in the ride setting."""
+    filtered, heave_velocity = sense(measurements, state, params)
+    high = relative_high_damping(filtered.travel, filtered.travel_velocity)
+    return _damping_commands(high, params), _advance(state, filtered, heave_velocity)
+
+
+def switching_skyhook(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """The 4S4 rule for the spring and for damping in handling; two-state skyhook on the bypass valves in ride."""
+    filtered, heave_velocity = sense(measurements, state, params)
+    mode, timer = switching_update(switching_signal(filtered, params.switching), state.handling_fraction,
+                                   state.time_below, params.switching, params.time_step)
+    sky = skyhook_high_damping(body_velocity(filtered, heave_velocity, params), filtered.travel_velocity)
+    high = mode + (1.0 - mode) * sky
+    return _damping_commands(high, params, mode), _advance(state, filtered, heave_velocity, mode, timer)
+
+
+CONTROLLERS = {"fixed": fixed, "switching": switching, "skyhook": skyhook, "relative-on-off": relative_on_off,
+               "switching-skyhook": switching_skyhook}
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The ride-and-handling scenario
+
+#: Default 4S4 design, close to the design-study results (`optimise/design_4s4.py`): handling optimum
+#: accumulator 1 = 0.234 L, damper 1 = 15000 N s/m (the box's upper bound); ride: accumulator 2 = 2.0 L (the box's
+#: upper bound) and damper 2 = 3000 N s/m (the travel-constrained optimum of the quick ride study, dt = 2 ms: 2800
+#: N s/m violates the travel margin, 3000 is feasible).
+DEFAULT_DESIGN = {"accumulator_1_volume": 0.234e-3, "damper_1_coefficient": 15000.0,
+                  "accumulator_2_volume": 2.0e-3, "damper_2_coefficient": 3000.0}
+
+
+def read_design(path: str | Path | None) -> dict:
+    """The four 4S4 design variables (SI) from a `optimise/design_4s4.py --json` file, or `DEFAULT_DESIGN`."""
+    if path is None:
+        return dict(DEFAULT_DESIGN)
+    data = json.loads(Path(path).read_text())
+    try:
+        h, r = data["handling"], data["ride"]
+        d = {"accumulator_1_volume": float(h["accumulator_1_volume_m3"]),
+             "damper_1_coefficient": float(h["damper_1_coefficient_N_s_per_m"]),
+             "accumulator_2_volume": float(r["accumulator_2_volume_m3"]),
+             "damper_2_coefficient": float(r["damper_2_coefficient_N_s_per_m"])}
+    except (KeyError, TypeError) as error:
+        raise ValueError(f"design file {path}: expected handling/ride results of optimise/design_4s4.py "
+                         f"(missing {error})") from None
+    return d
+
+
+def design_strut(design: dict, gas: str = "bwr-ee", **changes) -> Strut:
+    """The 4S4 strut of a design (valve settings are commanded by the controller; the strut's own are unused)."""
+    strut = Strut(gas=GasModel(gas),
+                  accumulator_volumes=jnp.array([design["accumulator_1_volume"], design["accumulator_2_volume"]]),
+                  damper_coefficients=jnp.array([design["damper_1_coefficient"], design["damper_2_coefficient"]]),
+                  bypass_valves_open=(1.0, 1.0), valve3_open=1.0, **changes)
+    strut.validate()
+    return strut
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One run of the roll-plane half car that scores both ride and handling.
+
+    Attributes:
+        vehicle, strut: the half car and its 4S4 strut.
+        excitation: rough two-track road plus the lane change's lateral acceleration, at half steps.
+        dt: step, s.
+        manoeuvre: the double lane change (its course runs from `start_time` to `exit_time`).
+        road_class: ISO 8608 class of the road.
+        speed: forward speed (road and manoeuvre), m/s.
+    """
+
+    vehicle: RollPlane
+    strut: Strut
+    excitation: Excitation
+    dt: float
+    manoeuvre: DoubleLaneChange
+    road_class: str
+    speed: float
+
+    @property
+    def n_steps(self) -> int:
+        return self.excitation.n_steps
+
+    @property
+    def duration(self) -> float:
+        return self.n_steps * self.dt
+
+    @property
+    def handling_window(self) -> tuple[float, float]:
+        """The lane-change course, entry to exit, s."""
+        return self.manoeuvre.start_time, self.manoeuvre.exit_time
+
+    def time(self) -> np.ndarray:
+        return np.arange(self.n_steps) * self.dt
+
+    def straight_mask(self) -> np.ndarray:
+        """1 on the straight parts (outside the course), else 0, per output sample."""
+        t = self.time()
+        start, end = self.handling_window
+        return ((t < start) | (t > end)).astype(float)
+
+    def handling_mask(self) -> np.ndarray:
+        t = self.time()
+        start, end = self.handling_window
+        return ((t >= start) & (t <= end)).astype(float)
+
+
+def scenario(*, dt: float = 1e-3, straight_time: float = 10.0, road_class: str = "C", speed: float | None = None,
+             seed: int = 1, design: dict | None = None, vehicle: RollPlane | None = None,
+             strut: Strut | None = None) -> Scenario:
+    """The ride-and-handling scenario: straight rough road, an ISO 3888-1 double lane change, straight rough road.
+
+    The Defender-like half car (`hpsjax.design.defender_roll_plane`) drives at the lane change's speed (default
+    45 km/h) over correlated left/right ISO 8608 tracks (`two_track_iso8608`, track width apart); the course entry
+    is at `straight_time` and the run ends `straight_time` after the course exit, so the manoeuvre sits in the
+    middle of the run.
+
+    Args:
+        dt: step, s.
+        straight_time: length of each straight part, s.
+        road_class: ISO 8608 class ("C": average-to-poor road; "D": poor).
+        speed: m/s (default `hpsjax.manoeuvre.DEFAULT_DLC_SPEED`).
+        seed: road seed.
+        design: the four design variables (default `DEFAULT_DESIGN`).
+        vehicle, strut: overrides.
+    """
+    from hpsjax.design import defender_roll_plane
+
+    check_positive("dt", dt, "s")
+    check_positive("straight_time", straight_time, "s")
+    vehicle = vehicle or defender_roll_plane()
+    strut = strut or design_strut(design or DEFAULT_DESIGN)
+    dlc = double_lane_change(speed, start_time=straight_time, settle_time=straight_time)
+    n = int(round(dlc.duration / dt))
+    left, right = two_track_iso8608(road_class, dlc.speed * dlc.duration + 10.0, vehicle.track_width, seed=seed)
+    zl, rl = sample_road(left, dlc.speed, dt, n)
+    zr, rr = sample_road(right, dlc.speed, dt, n)
+    ay = sample_lateral_acceleration(dlc, dt, n)
+    excitation = Excitation(jnp.stack([zl, zr]), jnp.stack([rl, rr]), jnp.asarray(ay))
+    return Scenario(vehicle=vehicle, strut=strut, excitation=excitation, dt=dt, manoeuvre=dlc,
+                    road_class=road_class, speed=dlc.speed)
+
+
+_OUTPUTS = ("body_acceleration", "body_position", "valves", "compression", "tyre_force", "end_stop_force")
+
+
+def run(sc: Scenario, controller, params: ControllerParameters, state: ControllerState | None = None,
+        outputs: tuple[str, ...] = _OUTPUTS) -> Trajectory:
+    """Simulate the scenario under a controller (jit-compiled once per controller function)."""
+    state = initial_state(sc.vehicle.n_struts) if state is None else state
+    return simulate(sc.vehicle, sc.strut, sc.excitation, sc.dt, controller=controller, controller_params=params,
+                    controller_state=state, outputs=outputs)
+
+
+def _masked_rms(x, mask):
+    return jnp.sqrt(jnp.sum(mask * x**2, axis=-1) / jnp.sum(mask))
+
+
+def scenario_metrics(trajectory: Trajectory, sc: Scenario) -> dict:
+    """Ride and handling scores of one scenario run (differentiable; batch axes allowed before time).
+
+    Keys:
+        wk_rms_vertical_acceleration_m_s2: ISO 2631-1 Wk-weighted body heave acceleration (weighted from rest
+            over the whole run), RMS over the straight parts (outside the course): ride comfort.
+        rms_roll_angle_rad: RMS body roll angle over the course (entry to exit): handling.
+        wk_rms_whole_run_m_s2: the same Wk RMS over the whole run, manoeuvre included.
+        peak_roll_angle_rad: max |roll| over the course.
+    """
+    h = trajectory.history
+    aw = metrics.wk_weighted(h["body_acceleration"][..., 0, :], sc.dt)
+    roll = h["body_position"][..., 1, :]
+    straight = jnp.asarray(sc.straight_mask())
+    course = jnp.asarray(sc.handling_mask())
+    return {
+        "wk_rms_vertical_acceleration_m_s2": _masked_rms(aw, straight),
+        "rms_roll_angle_rad": _masked_rms(roll, course),
+        "wk_rms_whole_run_m_s2": metrics.rms(aw),
+        "peak_roll_angle_rad": jnp.max(jnp.abs(roll) * course, axis=-1),
+    }
+
+
+def scenario_objective(metrics_: dict, reference: dict, ride_weight: float = 0.5):
+    """J = w a_w/a_w,ride + (1 - w) phi/phi_handling: the ride score normalised by the passive ride setting's and
+    the roll score by the passive handling setting's, so J = 1 when both are matched at once."""
+    return (ride_weight * metrics_["wk_rms_vertical_acceleration_m_s2"]
+            / reference["wk_rms_vertical_acceleration_m_s2"]
+            + (1.0 - ride_weight) * metrics_["rms_roll_angle_rad"] / reference["rms_roll_angle_rad"])
+
+
+def switching_time(valves, dt: float, fraction: float = 0.9) -> float:
+    """First time (s) at which a valve opening history (time last) has moved `fraction` of the way from its first
+    to its last value (NaN if never)."""
+    v = np.asarray(valves, dtype=float)
+    progress = (v - v[0]) / (v[-1] - v[0])
+    hit = np.nonzero(progress >= fraction)[0]
+    return float(hit[0] * dt) if hit.size else math.nan
+
+
+__all__ = ["CONTROLLERS", "DEFAULT_DESIGN", "ControllerParameters", "ControllerState", "Scenario", "SensorModel",
+           "SwitchingRule", "ValveSettings", "body_velocity", "design_strut", "fixed", "initial_state",
+           "lateral_positions", "parameters", "read_design", "relative_high_damping", "relative_on_off", "run",
+           "scenario", "scenario_metrics", "scenario_objective", "sense", "skyhook", "skyhook_high_damping",
+           "switching", "switching_signal", "switching_skyhook", "switching_time", "switching_update"]

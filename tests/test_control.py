@@ -1,0 +1,239 @@
+"""Semi-active control: controllers under jit/vmap, hard vs relaxed switching, valve lag, gradients, skyhook logic."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hpsjax import control as C
+from hpsjax.design import defender_roll_plane
+from hpsjax.simulate import Excitation, Measurements, simulate
+
+DT = 2e-3
+VEHICLE = defender_roll_plane()
+STRUT = C.design_strut(C.DEFAULT_DESIGN)
+
+
+def pulse_excitation(n_steps=600, peak=2.0, start=0.1, rise=0.15, flat=0.3, road=True):
+    """Flat or gently wavy road and a smooth lateral-acceleration pulse (cosine ramps), at half steps."""
+    t = 0.5 * DT * np.arange(2 * n_steps + 1)
+    ramp = lambda x: 0.5 * (1 - np.cos(np.pi * np.clip(x, 0, 1)))  # noqa: E731
+    ay = peak * (ramp((t - start) / rise) - ramp((t - start - rise - flat) / rise))
+    amp = 0.01 if road else 0.0
+    z = np.stack([amp * np.sin(2 * np.pi * 1.3 * t), amp * np.sin(2 * np.pi * 1.7 * t + 1.0)])
+    zr = np.stack([amp * 2 * np.pi * 1.3 * np.cos(2 * np.pi * 1.3 * t),
+                   amp * 2 * np.pi * 1.7 * np.cos(2 * np.pi * 1.7 * t + 1.0)])
+    return Excitation(jnp.asarray(z), jnp.asarray(zr), jnp.asarray(ay))
+
+
+def params(**rule):
+    base = dict(upper_threshold=1.0, lower_threshold=0.5, hold_time=0.2, roll_rate_gain=0.1, sharpness=15.0)
+    base.update(rule)
+    return C.parameters(VEHICLE, DT, seed=3, switching=C.SwitchingRule(**base))
+
+
+def run(excitation, controller, p, strut=STRUT):
+    return simulate(VEHICLE, strut, excitation, DT, controller=controller, controller_params=p,
+                    controller_state=C.initial_state(2), outputs=("body_acceleration", "body_position", "valves"))
+
+
+def score(traj):
+    """A ride-plus-roll score of a short run: RMS heave acceleration + 10 RMS roll."""
+    h = traj.history
+    return jnp.sqrt(jnp.mean(h["body_acceleration"][0] ** 2)) + 10 * jnp.sqrt(jnp.mean(h["body_position"][1] ** 2))
+
+
+def hand_measurements(travel, travel_velocity, roll_rate=0.0):
+    return Measurements(time=jnp.zeros(()), vertical_acceleration=jnp.zeros(()),
+                        lateral_acceleration=jnp.zeros(()), roll_rate=jnp.asarray(roll_rate, dtype=float),
+                        travel=jnp.asarray(travel, dtype=float), travel_velocity=jnp.asarray(travel_velocity,
+                                                                                             dtype=float))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Transformations
+
+
+def test_controllers_jit_equal_eager_and_noise_is_reproducible():
+    p = params()
+    meas = hand_measurements([0.01, -0.02], [0.1, 0.3], roll_rate=0.05)._replace(lateral_acceleration=jnp.array(2.0))
+    state = C.initial_state(2)
+    for fn in C.CONTROLLERS.values():
+        eager = fn(meas, state, p)
+        jitted = jax.jit(fn)(meas, state, p)
+        for a, b in zip(jax.tree_util.tree_leaves(eager), jax.tree_util.tree_leaves(jitted)):
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-15)
+        commands = np.asarray(eager[0])
+        assert commands.shape == (2, 3) and np.all((commands >= 0) & (commands <= 1))
+    # the noise is a function of (key, step): the same step repeats it, the next step does not
+    f1, _ = C.sense(meas, state, p)
+    f2, _ = C.sense(meas, state, p)
+    f3, _ = C.sense(meas, state._replace(step=state.step + 1), p)
+    assert float(f1.lateral_acceleration) == float(f2.lateral_acceleration) != float(f3.lateral_acceleration)
+
+
+def test_vmap_over_switching_parameters_equals_a_loop():
+    ex = pulse_excitation(n_steps=200)
+    thresholds = jnp.array([0.6, 1.2, 1.8])
+
+    def one(threshold):
+        p = params(upper_threshold=threshold, lower_threshold=0.5 * threshold, relaxed=True)
+        return score(run(ex, C.switching, p))
+
+    batched = jax.vmap(one)(thresholds)
+    looped = jnp.stack([one(x) for x in thresholds])
+    np.testing.assert_allclose(np.asarray(batched), np.asarray(looped), rtol=1e-10)
+    assert len(set(np.round(np.asarray(batched), 8))) == 3  # the threshold matters
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Hard and relaxed switching
+
+
+def test_relaxed_switching_tends_to_the_hard_rule():
+    ex = pulse_excitation(n_steps=600, road=False)
+    p = params(hold_time=0.2503, roll_rate_gain=0.0)  # no tie with the step grid
+    p = p.replace(sensors=p.sensors.noiseless())
+    hard = run(ex, C.switching, p)
+    hard_score = float(score(hard))
+    errors = []
+    for beta in (30.0, 300.0, 3000.0):
+        relaxed = run(ex, C.switching, p.replace(switching=p.switching.replace(sharpness=beta, relaxed=True)))
+        errors.append(abs(float(score(relaxed)) / hard_score - 1))
+        mode_error = np.max(np.abs(np.asarray(relaxed.history["commands"]) - np.asarray(hard.history["commands"])))
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 1e-3
+    assert mode_error < 0.1
+    # the hard run did switch to handling and back to ride
+    v3 = np.asarray(hard.history["commands"])[0, 2]
+    assert v3[0] == 1.0 and v3.min() == 0.0 and v3[-1] == 1.0
+
+
+def test_hard_rule_hysteresis_and_hold_on_a_hand_made_signal():
+    rule = C.SwitchingRule(upper_threshold=1.0, lower_threshold=0.5, hold_time=0.01)
+    dt = 2e-3
+    signal = [0.8, 1.2, 0.8, 0.4, 0.4, 0.6, 0.4, 0.4, 0.4, 0.4, 0.4, 0.8]
+    mode, timer, modes = jnp.zeros(()), jnp.zeros(()), []
+    for s in signal:
+        mode, timer = C.switching_update(jnp.asarray(s), mode, timer, rule, dt)
+        modes.append(float(mode))
+    # 0.8 < upper: stays ride; 1.2: handling; 0.6 resets the hold timer; 5 steps (10 ms) below 0.5: ride;
+    # 0.8 is not an exceedance, so ride is kept
+    assert modes == [0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Valve lag
+
+
+@pytest.mark.parametrize("tau", [0.04, 0.05])
+def test_valve_lag_bounds_the_switching_time(tau):
+    strut = STRUT.replace(valve_time_constant=tau)
+    n = 150
+    # a step command at t = 0: the valves open from closed (initial state: the strut's own settings)
+    closed = strut.replace(bypass_valves_open=(0.0, 0.0), valve3_open=0.0)
+    p = params()
+    ex = pulse_excitation(n_steps=n, road=False)._replace(lateral_acceleration=jnp.zeros(2 * n + 1))
+    traj = run(ex, C.fixed, p, strut=closed)
+    t90 = C.switching_time(np.asarray(traj.history["valves"])[0, 2], DT)
+    assert abs(t90 - tau * math.log(10)) <= DT  # first order: 0 -> 90 % in tau ln 10 = 2.30 tau
+    # the 4S4 rule: a lateral-acceleration step above the threshold at t0 closes valve 3 (ride -> handling)
+    t0 = 0.02
+    t = 0.5 * DT * np.arange(2 * n + 1)
+    ex = ex._replace(lateral_acceleration=jnp.asarray(np.where(t >= t0, 3.0, 0.0)))
+    traj = run(ex, C.switching, p.replace(sensors=p.sensors.noiseless()), strut=strut)
+    v3 = np.asarray(traj.history["valves"])[0, 2]
+    closing = C.switching_time(v3, DT) - t0
+    detection = 2 * DT  # zero-order hold plus one step of the 5 ms sensor filter at 3x the threshold
+    assert closing <= tau * math.log(10) + detection + DT
+    if tau <= 0.0434:  # the 4S4's "< 100 ms" (0 -> 90 %) needs tau_v <= 0.1 s/ln 10
+        assert closing <= 0.1
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Gradients
+
+
+def test_gradients_of_the_scenario_score_match_central_differences():
+    ex = pulse_excitation(n_steps=400)
+    p0 = params(relaxed=True)
+    names = ("upper_threshold", "lower_threshold", "hold_time", "roll_rate_gain", "sharpness")
+    x0 = jnp.array([getattr(p0.switching, k) for k in names])
+
+    def f(x):
+        rule = p0.switching.replace(**dict(zip(names, x)))
+        return score(run(ex, C.switching, p0.replace(switching=rule)))
+
+    grad = np.asarray(jax.jacfwd(f)(x0))
+    for i in range(len(names)):
+        h = 1e-4 * float(x0[i])
+        e = jnp.zeros(len(names)).at[i].set(h)
+        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+        assert abs(grad[i] - fd) <= 1e-5 * abs(fd), (names[i], grad[i], fd)
+        assert abs(fd) > 0
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Skyhook and Rakheja-Sankar logic
+
+
+def test_skyhook_against_its_definition_on_hand_made_measurements():
+    # direct law: high damping iff v_b (v_b - v_w) > 0, with v_b - v_w = -travel_velocity
+    for vb in (-0.3, 0.3):
+        for tv in (-0.2, 0.2):
+            expected = float(vb * (-tv) > 0)
+            assert float(C.skyhook_high_damping(jnp.asarray(vb), jnp.asarray(tv))) == expected
+    # the controller: heave velocity estimate 0.1 m/s, roll rate 0.2 rad/s, so v_b = 0.1 + y_i 0.2
+    p = C.parameters(VEHICLE, DT, sensors=C.SensorModel(low_pass_time_constant=1e-12).noiseless(),
+                     skyhook_leak_time_constant=1e9)
+    y = np.asarray(C.lateral_positions(VEHICLE))
+    assert y[0] > 0 > y[1]
+    vb = 0.1 + y * 0.2  # left 0.249, right -0.049 m/s
+    for tv in ([-0.5, -0.5], [0.5, 0.5], [-0.5, 0.5], [0.5, -0.5]):
+        state = C.initial_state(2)._replace(heave_velocity=jnp.asarray(0.1))
+        commands, _ = C.skyhook(hand_measurements([0.0, 0.0], tv, roll_rate=0.2), state, p)
+        high = vb * (-np.asarray(tv)) > 0
+        np.testing.assert_allclose(np.asarray(commands)[:, :2], np.where(high, 0.0, 1.0)[:, None] * np.ones(2),
+                                   atol=1e-9)
+        np.testing.assert_allclose(np.asarray(commands)[:, 2], 1.0)  # spring in the ride setting
+
+
+def test_rakheja_sankar_on_off_on_hand_made_measurements():
+    p = C.parameters(VEHICLE, DT, sensors=C.SensorModel(low_pass_time_constant=1e-12).noiseless())
+    travel = [0.02, -0.02]
+    for tv in ([0.1, 0.1], [-0.1, -0.1]):
+        commands, _ = C.relative_on_off(hand_measurements(travel, tv), C.initial_state(2), p)
+        high = np.asarray(travel) * np.asarray(tv) < 0  # damper force opposes the spring force
+        np.testing.assert_allclose(np.asarray(commands)[:, 0], np.where(high, 0.0, 1.0), atol=1e-9)
+
+
+def test_leaky_integrator_estimates_the_heave_velocity():
+    # a 1 Hz heave acceleration a = -A w^2 sin(w t): above the 0.16 Hz corner the estimate follows v = A w cos
+    p = C.parameters(VEHICLE, DT, sensors=C.SensorModel().noiseless())
+    w = 2 * np.pi * 1.0
+    t = DT * np.arange(3000)
+
+    def step(state, a):
+        meas = hand_measurements([0.0, 0.0], [0.0, 0.0])._replace(vertical_acceleration=a)
+        _, state = C.skyhook(meas, state, p)
+        return state, state.heave_velocity
+
+    _, est = jax.lax.scan(step, C.initial_state(2), jnp.asarray(-0.01 * w**2 * np.sin(w * t)))
+    true = 0.01 * w * np.cos(w * t)
+    est, true = np.asarray(est[-1000:]), np.asarray(true[-1000:])
+    gain = np.sqrt(np.mean(est**2) / np.mean(true**2))
+    assert abs(gain - w / math.hypot(w, 1.0)) < 0.02  # |tau s/(1 + tau s)| at 1 Hz, tau = 1 s: 0.988
+
+
+def test_parameters_are_validated():
+    with pytest.raises(ValueError, match="switching.hold_time"):
+        C.parameters(VEHICLE, DT, switching=C.SwitchingRule(hold_time=-1.0))
+    with pytest.raises(ValueError, match="design file"):
+        import json
+        import tempfile
+
+        with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+            json.dump({"handling": {}}, f)
+        C.read_design(f.name)
