@@ -304,13 +304,15 @@ def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, 
     check_positive("dt", dt, "s")
     vehicle.validate()
     strut.validate()
-    if controller is None:
+    passive = controller is None
+    if passive:
         controller, controller_params = passive_controller, strut.valve_commands()
-        worst_valves = jnp.broadcast_to(strut.valve_commands(), (vehicle.n_struts, 3))
-    else:
-        worst_valves = None
     if is_concrete((vehicle, strut, dt)):
-        tau = float(equalisation_time_constant(make_setup(vehicle, strut), worst_valves))
+        # evaluated eagerly even when `simulate` is called inside an outer `jit` with concrete parameters;
+        # a controller may open every valve, the passive strut keeps its own settings
+        with jax.ensure_compile_time_eval():
+            worst_valves = jnp.broadcast_to(strut.valve_commands(), (vehicle.n_struts, 3)) if passive else None
+            tau = float(equalisation_time_constant(make_setup(vehicle, strut), worst_valves))
         if dt > _STABILITY_FACTOR * tau:
             raise ValueError(
                 f"dt = {dt:g} s is outside the allowed range (0, {_STABILITY_FACTOR * tau:.3g}] s: the pressure "
