@@ -1,0 +1,434 @@
+"""Benchmark: a Monte Carlo batch of quarter-car ride simulations, its design gradient, against SciPy and naive JAX.
+
+The case: the default quarter car (`hpsjax.vehicle.QuarterCar`), one accumulator (valve 3 closed), BWR nitrogen
+with the energy equation (`bwr-ee`), the linear damper network, an ISO 8608 class C road (seed 8608) at 20 m/s,
+10 s at dt = 1 ms (10,000 RK4 steps), float64. A batch of sprung masses is drawn from
+`hpsjax.design.LoadDistribution` (seed 0) with the accumulators charged at the nominal 600 kg
+(`nominal_sprung_mass`). The objective of one load is the ISO 2631-1 Wk-weighted RMS sprung acceleration
+(`hpsjax.metrics.wk_weighted_rms`); the design objective is its batch mean, differentiated with respect to the
+accumulator 1 volume and the damper 1 coefficient.
+
+Timed (wall clock, this machine; run time = median of repeats after a warm-up call, compile time separately):
+- hpsjax forward: the batch, `simulate(..., outputs=("body_acceleration",))` vmapped over the masses;
+- hpsjax gradient: forward mode (`jax.jacfwd`, two tangents, as `hpsjax.design.forward_mode_gradient`), and
+  reverse mode (`jax.grad`) with the scan body checkpointed where it fits in memory; the gradient's peak memory
+  is measured in a child process (`resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`);
+- SciPy: the same model as a plain NumPy right-hand side in `scipy.integrate.solve_ivp` (RK45, max_step = dt), one
+  load, the baseline a Python user would write;
+- naive JAX: `experiments/naive_jax.py` (flat state, autodiff thermodynamics, nothing tuned).
+
+Usage: python experiments/benchmark.py [--batch B] [--steps N] [--quick] [--json OUT] [--plot DIR]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import _common
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import naive_jax
+from hpsjax import metrics
+from hpsjax.design import LoadDistribution
+from hpsjax.gas import DEFAULT_BWR, MOLAR_MASS, UNIVERSAL_GAS_CONSTANT, GasModel
+from hpsjax.road import iso8608_profile, sample_road
+from hpsjax.simulate import Excitation, _axpy, derivatives, initial_state, make_setup, simulate
+from hpsjax.strut import Strut
+from hpsjax.vehicle import GRAVITY, QuarterCar
+
+SPEED = 20.0  # m/s
+ROAD_SEED = 8608
+LOAD_SEED = 0
+NOMINAL_SPRUNG_MASS = 600.0  # kg, QuarterCar's default sprung mass
+# Peak float64 rate assumed for this machine's CPU: AVX-512 with two FMA units per core, i.e. 2 x 8 lanes x 2 flops
+# = 32 flop/cycle/core, at the nominal clock (no turbo).
+FLOP_PER_CYCLE_FLOAT64 = 32
+
+
+@dataclasses.dataclass
+class BenchmarkCase:
+    """The road, time step and base strut of the benchmark; `sprung_masses(n)` draws the load batch."""
+
+    steps: int = 10_000
+    dt: float = 1e-3  # s
+
+    def __post_init__(self):
+        self.road = iso8608_profile("C", SPEED * self.steps * self.dt + 5.0, seed=ROAD_SEED)
+        z, zr = sample_road(self.road, SPEED, self.dt, self.steps)
+        self.road_height, self.road_rate = jnp.asarray(z)[None], jnp.asarray(zr)[None]
+        self.excitation = Excitation(self.road_height, self.road_rate, jnp.zeros(2 * self.steps + 1))
+        self.strut = Strut(gas=GasModel("bwr-ee"), valve3_open=0.0, damper_law="linear")
+        self.design = jnp.array([1.0e-4, 3000.0])  # accumulator 1 volume m^3, damper 1 coefficient N s/m
+
+    def sprung_masses(self, n: int) -> np.ndarray:
+        return LoadDistribution().sample(n, seed=LOAD_SEED)
+
+    def strut_for(self, design) -> Strut:
+        return self.strut.replace(accumulator_volumes=jnp.stack([design[0], jnp.asarray(4.0e-4)]),
+                                  damper_coefficients=jnp.stack([design[1], jnp.asarray(3000.0)]))
+
+    def objective(self, design, sprung_mass):
+        """Wk-weighted RMS sprung acceleration of one load, m/s^2 (hpsjax)."""
+        vehicle = QuarterCar(sprung_mass=sprung_mass, nominal_sprung_mass=NOMINAL_SPRUNG_MASS)
+        trajectory = simulate(vehicle, self.strut_for(design), self.excitation, self.dt,
+                              outputs=("body_acceleration",))
+        return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], self.dt)
+
+    def batch_objective(self, design, sprung_masses):
+        return jax.vmap(lambda m: self.objective(design, m))(sprung_masses)
+
+    def mean_objective(self, design, sprung_masses):
+        return jnp.mean(self.batch_objective(design, sprung_masses))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Timing helpers
+
+
+def compile_and_time(fn, *args, repeats: int = 3):
+    """(compile s, median run s, result, compiled) of jit(fn)(*args); one warm-up call before the repeats."""
+    start = time.perf_counter()
+    compiled = jax.jit(fn).lower(*args).compile()
+    compile_s = time.perf_counter() - start
+    result = jax.block_until_ready(compiled(*args))
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        jax.block_until_ready(compiled(*args))
+        runs.append(time.perf_counter() - start)
+    return compile_s, statistics.median(runs), result, compiled
+
+
+def rk4_step_cost(case: BenchmarkCase, batch: int) -> dict:
+    """XLA's count of the floating-point work of one RK4 step of the batch (4 right-hand sides), per load."""
+    strut = case.strut
+
+    def setup(m):
+        s = make_setup(QuarterCar(sprung_mass=m, nominal_sprung_mass=NOMINAL_SPRUNG_MASS), strut)
+        return s, initial_state(s)
+
+    def step(s, y, zr):
+        f = lambda y, j: derivatives(s, y, zr[:, j], zr[:, j], 0.0, y.valves)[0]  # noqa: E731
+        k1 = f(y, 0)
+        k2 = f(_axpy(0.5 * case.dt, k1, y), 1)
+        k3 = f(_axpy(0.5 * case.dt, k2, y), 1)
+        k4 = f(_axpy(case.dt, k3, y), 2)
+        incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, k1, k2, k3, k4)
+        return _axpy(case.dt, incr, y)
+
+    def batch_step(masses, zr):
+        s, y = jax.vmap(setup)(masses)
+        return jax.vmap(step, in_axes=(0, 0, None))(s, y, zr)
+
+    def setup_only(masses, zr):
+        s, y = jax.vmap(setup)(masses)
+        return y
+
+    masses = jnp.asarray(case.sprung_masses(batch))
+    zr = case.road_height[:, :3]
+    full = jax.jit(batch_step).lower(masses, zr).compile().cost_analysis()
+    init = jax.jit(setup_only).lower(masses, zr).compile().cost_analysis()
+    full, init = (c[0] if isinstance(c, list) else c for c in (full, init))
+    cost = {k: full.get(k, 0.0) - init.get(k, 0.0) for k in ("flops", "transcendentals")}
+    cost = cost[0] if isinstance(cost, list) else cost
+    return {"flops_per_step": float(cost["flops"]) / batch,
+            "transcendentals_per_step": float(cost.get("transcendentals", 0.0)) / batch}
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def nominal_clock_hz() -> float:
+    """The CPU's nominal clock from /proc/cpuinfo (cpu MHz; under KVM the TSC rate)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("cpu MHz"):
+                return float(line.split(":", 1)[1]) * 1e6
+    except OSError:
+        pass
+    return float("nan")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The SciPy baseline: the same model as a plain NumPy right-hand side
+
+_CP0 = (-735.210401157252, 34.2239980411978, -0.557648284567620, 3.50404228308756, -1.73390185081005e-5,
+        1.74650849766463e-8, -3.56892033544348e-12, 1.00538722808834, 3353.4061)  # Jacobsen & Stewart (1973)
+
+
+def _np_pressure(T, v):
+    k, ru = DEFAULT_BWR, UNIVERSAL_GAS_CONSTANT / 1000.0
+    rho = 1.0 / (MOLAR_MASS * v)
+    e = np.exp(-k.gamma * rho**2)
+    return 1000.0 * (rho * ru * T + (k.B0 * ru * T - k.A0 - k.C0 / T**2) * rho**2 + (k.b * ru * T - k.a) * rho**3
+                     + k.a * k.alpha * rho**6 + k.c * rho**3 / T**2 * (1 + k.gamma * rho**2) * e)
+
+
+def _np_dpdt(T, v):
+    k, ru = DEFAULT_BWR, UNIVERSAL_GAS_CONSTANT / 1000.0
+    rho = 1.0 / (MOLAR_MASS * v)
+    e = np.exp(-k.gamma * rho**2)
+    return 1000.0 * (rho * ru + (k.B0 * ru + 2 * k.C0 / T**3) * rho**2 + k.b * ru * rho**3
+                     - 2 * k.c * rho**3 / T**3 * (1 + k.gamma * rho**2) * e)
+
+
+def _np_cv(T, v):
+    k, r = DEFAULT_BWR, UNIVERSAL_GAS_CONSTANT / MOLAR_MASS
+    n1, n2, n3, n4, n5, n6, n7, n8, n9 = _CP0
+    u = n9 / T
+    cp0 = n1 / T**3 + n2 / T**2 + n3 / T + n4 + n5 * T + n6 * T**2 + n7 * T**3 + n8 * u**2 * np.exp(u) / np.expm1(u)**2
+    rho = 1.0 / (MOLAR_MASS * v)
+    g = k.gamma * rho**2
+    residual = 6 / T**3 * (k.C0 * rho - k.c / k.gamma * (1 - (1 + g / 2) * np.exp(-g))) * 1000.0 / MOLAR_MASS
+    return r * (cp0 - 1.0) + residual
+
+
+def scipy_body_acceleration(road, sprung_mass: float, steps: int, dt: float, design=(1.0e-4, 3000.0), *,
+                            rtol: float = 1e-6, atol: float = 1e-9):
+    """Body acceleration at t = k dt, k < steps, from solve_ivp(RK45, max_step = dt); a NumPy right-hand side."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    ms, mu, kt, area, patm, tau, ta = sprung_mass, 80.0, 400e3, 1.9635e-3, 101325.0, 6.0, 293.15
+    volumes, dampers = np.array([design[0], 4.0e-4]), np.array([design[1], 3000.0])
+    bypass, bypass_open, c3, s3 = np.array([3000.0, 3000.0]), np.array([0.0, 0.0]), 100.0, 0.0
+    bump, rebound, k_stop, e_stop = 0.1, 0.1, 2.0e6, 0.005
+    grid_s, grid_z = np.asarray(road.grid_distance), np.asarray(road.grid_height)
+
+    def specific_volume(p):
+        return brentq(lambda v: _np_pressure(ta, v) - p, 1e-4, 10.0, xtol=1e-16, rtol=1e-15)
+
+    mass = volumes / specific_volume(patm + NOMINAL_SPRUNG_MASS * GRAVITY / area)
+    static_volumes = mass * specific_volume(patm + ms * GRAVITY / area)
+    offset = (volumes.sum() - static_volumes.sum()) / area
+    a2 = area**2
+    g = a2 / dampers + bypass_open * a2 / bypass
+    g3 = s3 * a2 / c3
+    g2 = g3 * g[1] / (g3 + g[1]) if g3 + g[1] > 0 else 0.0
+
+    def ramp(d):
+        d = max(d, 0.0)
+        return k_stop * (d**2 / (2 * e_stop) if d < e_stop else d - e_stop / 2)
+
+    def rhs(t, y):
+        z, zd, zu, zud = y[:4]
+        V, T = y[4:6], y[6:8]
+        pg = _np_pressure(T, V / mass)
+        pc = (area * (zud - zd) + g[0] * pg[0] + g2 * pg[1]) / (g[0] + g2)
+        flow = np.array([g[0] * (pc - pg[0]), g2 * (pc - pg[1])])
+        xs = zu - z + offset
+        f_strut = (pc - patm) * area + ramp(xs - bump) - ramp(-xs - rebound)
+        zr = np.interp(SPEED * t, grid_s, grid_z)
+        f_tyre = max(kt * ((ms + mu) * GRAVITY / kt + zr - zu), 0.0)
+        v = V / mass
+        dT = (ta - T) / tau - T / _np_cv(T, v) * _np_dpdt(T, v) * (-flow / mass)
+        return np.concatenate([[zd, f_strut / ms - GRAVITY, zud, (f_tyre - f_strut) / mu - GRAVITY], -flow, dT])
+
+    y0 = np.concatenate([np.zeros(4), static_volumes, [ta, ta]])
+    t_eval = dt * np.arange(steps)
+    solution = solve_ivp(rhs, (0.0, t_eval[-1]), y0, method="RK45", max_step=dt, rtol=rtol, atol=atol,
+                         t_eval=t_eval)
+    if not solution.success:
+        raise RuntimeError(f"solve_ivp failed: {solution.message}")
+    acceleration = np.array([rhs(t, y)[1] for t, y in zip(solution.t, solution.y.T)])
+    return acceleration, solution.nfev
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Peak memory of the gradient, in a child process
+
+
+def _child_gradient(mode: str, batch: int, steps: int, repeats: int) -> dict:
+    """Run in the child: compile the gradient, time it (median of repeats after a warm-up), report VmHWM."""
+    case = BenchmarkCase(steps=steps)
+    masses = jnp.asarray(case.sprung_masses(batch))
+    baseline = _vm_hwm()
+    compile_s, run_s, gradient, compiled = compile_and_time(gradient_function(case, mode), case.design, masses,
+                                                            repeats=repeats)
+    analysis = compiled.memory_analysis()
+    temp = getattr(analysis, "temp_size_in_bytes", None) if analysis is not None else None
+    return {"compile_s": compile_s, "run_s": run_s, "gradient": [float(g) for g in gradient],
+            "peak_rss_bytes": _vm_hwm(), "rss_before_bytes": baseline, "xla_temp_bytes": temp}
+
+
+def _vm_hwm() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def measure_in_child(mode: str, batch: int, steps: int, repeats: int) -> dict:
+    """Compile time, run time and peak memory of the gradient in a fresh process (ru_maxrss of the child, and
+    the child's own VmHWM), so that the parent's buffers do not count."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    out = subprocess.run([sys.executable, __file__, "--child-gradient", mode, "--batch", str(batch), "--steps",
+                          str(steps), "--repeats", str(repeats)], capture_output=True, text=True, check=False)
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}"}
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    after = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    # ru_maxrss of RUSAGE_CHILDREN is the largest child so far; it is this child's when it grew
+    report["ru_maxrss_children_bytes"] = max(after, before) * 1024
+    return report
+
+
+def gradient_function(case: BenchmarkCase, mode: str):
+    if mode == "forward":
+        return jax.jacfwd(case.mean_objective)
+    if mode == "reverse":
+        return jax.grad(case.mean_objective)
+    raise ValueError(f"gradient mode = {mode!r} is not one of 'forward', 'reverse'")
+
+
+# ---------------------------------------------------------------------------------------------------------------
+
+
+def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int = 1, reverse_batch: int = 16,
+                  progress=print) -> dict:
+    case = BenchmarkCase(steps=steps)
+    masses = jnp.asarray(case.sprung_masses(batch))
+    out = {"batch": batch, "steps": steps, "dt": case.dt, "device_count": jax.device_count(),
+           "jax_version": jax.__version__, "cpu": cpu_model(), "cpu_cores": os.cpu_count(),
+           "load_average_1min": os.getloadavg()[0]}
+
+    progress("hpsjax forward ...")
+    compile_s, run_s, objective, _ = compile_and_time(case.batch_objective, case.design, masses, repeats=repeats)
+    out.update(jax_compile_s=compile_s, jax_batch_run_s=run_s, jax_steps_per_s=batch * steps / run_s)
+
+    progress("hpsjax gradient (forward mode, in a child process) ...")
+    child = measure_in_child("forward", batch, steps, repeats)
+    if "error" in child:
+        raise RuntimeError(f"forward-mode gradient failed: {child['error']}")
+    out.update(grad_compile_s=child["compile_s"], grad_run_s=child["run_s"],
+               grad_over_forward=child["run_s"] / run_s, grad_peak_memory_bytes=child["peak_rss_bytes"],
+               gradient=child["gradient"], grad_mode="forward (jacfwd, 2 tangents)",
+               grad_memory_detail={k: child[k] for k in ("rss_before_bytes", "xla_temp_bytes",
+                                                          "ru_maxrss_children_bytes")})
+
+    if reverse_batch:
+        # the library's scan is not checkpointed: reverse mode keeps every step's residuals, so it is measured on
+        # a smaller batch (memory grows linearly with the batch)
+        progress(f"hpsjax gradient (reverse mode, {reverse_batch} loads, in a child process) ...")
+        child = measure_in_child("reverse", reverse_batch, steps, 1)
+        if "error" in child:
+            out["reverse_grad_error"] = child["error"]
+        else:
+            out.update(reverse_grad_batch=reverse_batch, reverse_grad_compile_s=child["compile_s"],
+                       reverse_grad_run_s=child["run_s"], reverse_grad_peak_memory_bytes=child["peak_rss_bytes"],
+                       reverse_grad_rss_before_bytes=child["rss_before_bytes"],
+                       reverse_grad_xla_temp_bytes=child["xla_temp_bytes"],
+                       reverse_gradient_of_subbatch=child["gradient"])
+
+    progress("naive JAX ...")
+    naive = jax.jit(lambda m: naive_jax.batch_objective(m, case.road_height[0], case.road_rate[0], case.dt))
+    n_compile, n_run, naive_objective, _ = compile_and_time(naive, masses, repeats=repeats)
+    out.update(naive_compile_s=n_compile, naive_batch_run_s=n_run, naive_steps_per_s=batch * steps / n_run,
+               forward_over_naive_throughput=(batch * steps / run_s) / (batch * steps / n_run))
+
+    progress("SciPy solve_ivp ...")
+    scipy_times, scipy_objective, nfev = [], [], 0
+    for m in np.asarray(masses)[:scipy_loads]:
+        start = time.perf_counter()
+        acceleration, nfev = scipy_body_acceleration(case.road, float(m), steps, case.dt)
+        scipy_times.append(time.perf_counter() - start)
+        scipy_objective.append(float(metrics.wk_weighted_rms(jnp.asarray(acceleration), case.dt)))
+    out.update(scipy_s_per_sim=statistics.median(scipy_times), scipy_rhs_evaluations=nfev)
+    out["speedup_per_sim"] = out["scipy_s_per_sim"] / (run_s / batch)
+
+    cost = rk4_step_cost(case, min(batch, 64))
+    peak = (os.cpu_count() or 1) * nominal_clock_hz() * FLOP_PER_CYCLE_FLOAT64
+    out.update(cost)
+    out.update(peak_flops_per_s=peak, achieved_flops_per_s=cost["flops_per_step"] * batch * steps / run_s,
+               peak_assumption=f"{os.cpu_count()} cores x {nominal_clock_hz() / 1e9:.2f} GHz x "
+                               f"{FLOP_PER_CYCLE_FLOAT64} float64 flop/cycle (AVX-512, 2 FMA units)")
+    out["fraction_of_peak"] = out["achieved_flops_per_s"] / peak
+
+    objective0 = float(objective[0])
+    out["objective_load0"] = {"hpsjax": objective0, "naive_jax": float(naive_objective[0]),
+                              "scipy_rk45": scipy_objective[0]}
+    out["relative_difference_load0"] = {"naive_vs_hpsjax": abs(float(naive_objective[0]) / objective0 - 1),
+                                        "scipy_vs_hpsjax": abs(scipy_objective[0] / objective0 - 1)}
+    out["mean_objective"] = float(jnp.mean(objective))
+    out["targets"] = {
+        "time_per_sim_at_most_scipy_over_3000": out["speedup_per_sim"] >= 3000,
+        "forward_at_least_twice_naive": out["forward_over_naive_throughput"] >= 2,
+        "gradient_at_most_4x_forward": out["grad_over_forward"] <= 4,
+        "gradient_peak_memory_at_most_2GiB": (out["grad_peak_memory_bytes"] or np.inf) <= 2**31,
+        "gradient_compile_at_most_10s": out["grad_compile_s"] <= 10,
+    }
+    return out
+
+
+def plot(results: dict, directory: Path):
+    fig, (ax,) = _common.figure(width=6.0, height=3.6)
+    per_step = {
+        "SciPy RK45\n(1 load)": results["steps"] / results["scipy_s_per_sim"],
+        "naive JAX\n(batch)": results["naive_steps_per_s"],
+        "hpsjax\n(batch)": results["jax_steps_per_s"],
+        "hpsjax gradient\n(batch)": results["batch"] * results["steps"] / results["grad_run_s"],
+    }
+    bars = ax.bar(list(per_step), list(per_step.values()), color=["0.6", "0.45", "C0", "C1"])
+    ax.set_yscale("log")
+    ax.set_ylabel("simulated load-steps per second")
+    ax.set_title(f"{results['batch']} loads x {results['steps']} steps, {results['cpu']}", fontsize=8)
+    for bar, value in zip(bars, per_step.values()):
+        ax.annotate(f"{value:.3g}", (bar.get_x() + bar.get_width() / 2, value), ha="center", va="bottom", fontsize=8)
+    fig.tight_layout()
+    return _common.save_figure(fig, directory, "benchmark")
+
+
+def main(argv=None) -> int:
+    p = _common.parser(__doc__.splitlines()[0])
+    p.add_argument("--batch", type=int, default=None, help="number of loads (default 1024; 8 with --quick)")
+    p.add_argument("--steps", type=int, default=None, help="RK4 steps of 1 ms (default 10000; 300 with --quick)")
+    p.add_argument("--repeats", type=int, default=3, help="timed repeats after the warm-up (median; default 3)")
+    p.add_argument("--reverse-batch", type=int, default=None,
+                   help="loads for the reverse-mode gradient (default 16; 0 skips it, the default with --quick)")
+    p.add_argument("--child-gradient", choices=("forward", "reverse"), help=argparse_suppress())
+    args = p.parse_args(argv)
+    batch = args.batch or (8 if args.quick else 1024)
+    steps = args.steps or (300 if args.quick else 10_000)
+    if batch < 1 or steps < 10:
+        raise _common.ExperimentError(f"--batch = {batch} must be >= 1 and --steps = {steps} >= 10")
+    if args.child_gradient:
+        print(json.dumps(_child_gradient(args.child_gradient, batch, steps, args.repeats)))
+        return 0
+    _common.check_outputs(args)
+    progress = functools.partial(print, file=sys.stderr, flush=True)
+    results = run_benchmark(batch, steps, repeats=1 if args.quick else args.repeats,
+                            reverse_batch=(0 if args.quick else 16) if args.reverse_batch is None else args.reverse_batch,
+                            progress=progress)
+    if args.plot is not None:
+        plot(results, args.plot)
+    _common.write_json(args.json, results)
+    return 0
+
+
+def argparse_suppress():
+    import argparse
+
+    return argparse.SUPPRESS
+
+
+if __name__ == "__main__":
+    sys.exit(_common.run(main))

@@ -1,0 +1,72 @@
+"""Monte Carlo over vehicle loads, sharded across all JAX devices (the benchmark quarter car on an ISO 8608 C road).
+
+Sprung masses are drawn from `hpsjax.design.LoadDistribution` (accumulators charged at the nominal 600 kg); each
+load's ISO 2631-1 Wk-weighted RMS sprung acceleration is computed by `hpsjax.parallel.sharded_vmap`: the batch is
+padded to a multiple of the device count and split over a one-dimensional `jax.sharding.Mesh`. The per-load values
+are the same on any number of devices. To use several CPU cores of one host, start with
+`XLA_FLAGS=--xla_force_host_platform_device_count=N`; on a cluster, `--distributed` calls
+`jax.distributed.initialize()` (coordinator and process ids from the environment, e.g. SLURM).
+
+Usage: python experiments/montecarlo_loads.py [--loads N] [--steps N] [--quick] [--json OUT] [--distributed]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import _common
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from benchmark import BenchmarkCase
+from hpsjax import parallel
+
+
+def main(argv=None) -> int:
+    p = _common.parser(__doc__.splitlines()[0])
+    p.add_argument("--loads", type=int, default=None, help="number of loads (default 1024; 66 with --quick)")
+    p.add_argument("--steps", type=int, default=None, help="RK4 steps of 1 ms (default 10000; 400 with --quick)")
+    p.add_argument("--distributed", action="store_true", help="call jax.distributed.initialize() first")
+    args = p.parse_args(argv)
+    _common.check_outputs(args)
+    if args.distributed:
+        jax.distributed.initialize()
+    loads = args.loads or (66 if args.quick else 1024)
+    steps = args.steps or (400 if args.quick else 10_000)
+    if loads < 1 or steps < 10:
+        raise _common.ExperimentError(f"--loads = {loads} must be >= 1 and --steps = {steps} >= 10")
+    case = BenchmarkCase(steps=steps)
+    masses = case.sprung_masses(loads)
+    mesh = parallel.batch_mesh()
+    run = parallel.sharded_vmap(lambda m: case.objective(case.design, m), mesh)
+    start = time.perf_counter()
+    values = jax.block_until_ready(run(jnp.asarray(masses)))
+    first_s = time.perf_counter() - start
+    start = time.perf_counter()
+    values = jax.block_until_ready(run(jnp.asarray(masses)))
+    run_s = time.perf_counter() - start
+    values = np.asarray(values)
+    result = {
+        "devices": jax.device_count(),
+        "processes": jax.process_count(),
+        "loads": loads,
+        "padded_loads": parallel.padded_size(loads, mesh.size),
+        "steps": steps,
+        "dt": case.dt,
+        "sprung_mass_kg": _common.as_list(masses),
+        "per_load_objective": _common.as_list(values),
+        "mean": float(values.mean()),
+        "p95": float(np.quantile(values, 0.95)),
+        "max": float(values.max()),
+        "compile_and_first_run_s": first_s,
+        "run_s": run_s,
+        "steps_per_s": loads * steps / run_s,
+    }
+    _common.write_json(args.json, result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_common.run(main))

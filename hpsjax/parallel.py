@@ -1,0 +1,86 @@
+"""Data parallelism over a batch axis with `jax.sharding`: Monte Carlo over loads, designs or road seeds.
+
+A batch of independent simulations (one per sprung mass, say) is embarrassingly parallel. `sharded_vmap` pads the
+batch to a multiple of the device count, lays it out along a one-dimensional device mesh with
+`NamedSharding(mesh, PartitionSpec("batch"))` and runs `jit(vmap(fn))` on it; XLA's SPMD partitioner gives each
+device its slice, with no communication except where `fn`'s outputs are reduced over the batch. The answers are
+those of one device (each simulation is computed by the same code on its own data).
+
+On one host the CPU can be split into several XLA devices with
+`XLA_FLAGS=--xla_force_host_platform_device_count=N` (set before JAX starts), which is how the batch uses all
+cores; on GPU nodes and clusters call `jax.distributed.initialize()` first and the mesh spans every process's
+devices (docs: README, "Performance").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+BATCH_AXIS = "batch"
+
+
+def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
+    """A one-dimensional mesh named `batch` over `devices` (default: all devices of all processes)."""
+    devices = jax.devices() if devices is None else list(devices)
+    return Mesh(np.asarray(devices), (BATCH_AXIS,))
+
+
+def padded_size(n: int, n_devices: int) -> int:
+    """The smallest multiple of `n_devices` that is >= n (n >= 1)."""
+    if n < 1:
+        raise ValueError(f"batch size n = {n} is outside the allowed range [1, inf)")
+    return -(-n // n_devices) * n_devices
+
+
+def pad_batch(tree, n_devices: int):
+    """Pad every leaf's leading axis to a multiple of `n_devices` by repeating the last entry; returns (tree, n).
+
+    Repeating a real entry (not zeros) keeps the padding physical, so it cannot produce NaNs or slow paths.
+    """
+    leaves = jax.tree_util.tree_leaves(tree)
+    n = leaves[0].shape[0]
+    pad = padded_size(n, n_devices) - n
+
+    def extend(x):
+        x = jnp.asarray(x)
+        return x if pad == 0 else jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
+
+    return jax.tree_util.tree_map(extend, tree), n
+
+
+def shard_batch(tree, mesh: Mesh):
+    """Place every leaf with its leading axis split over the mesh's `batch` axis (length a multiple of its size)."""
+    sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+    return jax.device_put(tree, sharding)
+
+
+def sharded_vmap(fn: Callable, mesh: Mesh | None = None) -> Callable:
+    """`jit(vmap(fn))` over the leading axis of its argument(s), sharded across the mesh; pads and unpads.
+
+    Args:
+        fn: a function of one batch element (pytree arguments allowed), returning a pytree of arrays.
+        mesh: a one-dimensional mesh with axis `batch` (default `batch_mesh()`).
+
+    Returns:
+        A function of batched arguments (leading axis B, any B >= 1) returning batched outputs (leading axis B).
+        The compiled function is cached per padded batch shape.
+    """
+    mesh = batch_mesh() if mesh is None else mesh
+    sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
+    batched = jax.jit(jax.vmap(fn), in_shardings=sharding, out_shardings=sharding)
+
+    def run(*args):
+        padded, n = pad_batch(args, mesh.size)
+        out = batched(*shard_batch(padded, mesh))
+        return jax.tree_util.tree_map(lambda x: x[:n], out)
+
+    run.compiled = batched  # for lowering, cost and memory analysis
+    return run
+
+
+__all__ = ["BATCH_AXIS", "batch_mesh", "pad_batch", "padded_size", "shard_batch", "sharded_vmap"]

@@ -1,0 +1,52 @@
+"""experiments/benchmark.py at a tiny size: the JSON schema, and hpsjax, the naive JAX version and SciPy agree.
+
+The agreement is a real check of the two baselines: the naive version writes the model out independently (flat
+state, autodiff thermodynamics) and must match the library to rounding (same RK4 and inputs); SciPy's RK45 with a
+NumPy right-hand side meets the road's kinks (a linearly interpolated profile) at other times than RK4's half steps,
+so it agrees to its integration error (about 1e-4 here).
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "benchmark.py"
+
+KEYS = {"batch", "steps", "dt", "jax_compile_s", "jax_batch_run_s", "jax_steps_per_s", "scipy_s_per_sim",
+        "speedup_per_sim", "naive_steps_per_s", "grad_compile_s", "grad_run_s", "grad_over_forward",
+        "grad_peak_memory_bytes", "device_count", "jax_version", "cpu"}
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("benchmark") / "benchmark.json"
+    subprocess.run([sys.executable, str(SCRIPT), "--quick", "--batch", "4", "--steps", "200", "--json", str(out)],
+                   check=True, capture_output=True, text=True)
+    return json.loads(out.read_text())
+
+
+def test_schema(quick):
+    assert KEYS <= set(quick)
+    assert (quick["batch"], quick["steps"], quick["dt"]) == (4, 200, 1e-3)
+    for key in KEYS - {"jax_version", "cpu"}:
+        assert quick[key] > 0, key
+    assert quick["jax_steps_per_s"] == pytest.approx(4 * 200 / quick["jax_batch_run_s"])
+    assert quick["speedup_per_sim"] == pytest.approx(quick["scipy_s_per_sim"] / (quick["jax_batch_run_s"] / 4))
+    assert quick["grad_over_forward"] == pytest.approx(quick["grad_run_s"] / quick["jax_batch_run_s"])
+    assert quick["flops_per_step"] > 1000 and 0 < quick["fraction_of_peak"] < 1
+    assert isinstance(quick["cpu"], str) and quick["cpu"]
+
+
+def test_library_naive_and_scipy_agree(quick):
+    values = quick["objective_load0"]
+    assert 0.1 < values["hpsjax"] < 10.0  # m/s^2, a class C road at 20 m/s
+    assert values["naive_jax"] == pytest.approx(values["hpsjax"], rel=1e-10)
+    assert values["scipy_rk45"] == pytest.approx(values["hpsjax"], rel=1e-3)
+
+
+def test_gradient_is_finite_and_nonzero(quick):
+    assert len(quick["gradient"]) == 2
+    assert all(g == g and g != 0 for g in quick["gradient"])
