@@ -248,7 +248,7 @@ def handling_study(*, dt: float = 1e-3, speed: float | None = None, gas: str = "
     n = int(round(dlc.duration / dt))
     ay = sample_lateral_acceleration(dlc, dt, n)
     excitation = Excitation(jnp.zeros((2, 2 * n + 1)), jnp.zeros((2, 2 * n + 1)), jnp.asarray(ay))
-    strut = Strut(gas=GasModel(gas), valve3_open=0.0, bypass_valves_open=(0.0, 0.0))
+    strut = Strut(gas=GasModel(gas), valve3_open=0.0, bypass_valves_open=(0.0, 0.0), levelling=True)
     box = box or Box(lower={"accumulator_1_volume": 0.1e-3, "damper_1_coefficient": 1000.0},
                      upper={"accumulator_1_volume": 1.0e-3, "damper_1_coefficient": 15000.0})
     return Study(name="handling", vehicle=defender_roll_plane(), strut=strut, excitation=excitation, dt=dt,
@@ -274,7 +274,7 @@ def ride_study(handling_design: dict, *, dt: float = 1e-3, duration: float = 10.
     road = enveloped(belgian_paving(speed * duration + 5.0, seed=seed), 0.2)
     z, zr = sample_road(road, speed, dt, n)
     excitation = Excitation(jnp.asarray(z)[None], jnp.asarray(zr)[None], jnp.zeros(2 * n + 1))
-    base = Strut(gas=GasModel(gas), valve3_open=1.0, bypass_valves_open=(1.0, 1.0))
+    base = Strut(gas=GasModel(gas), valve3_open=1.0, bypass_valves_open=(1.0, 1.0), levelling=True)
     base = dataclasses.replace(
         base,
         accumulator_volumes=jnp.array([handling_design["accumulator_1_volume"], 0.4e-3]),

@@ -68,6 +68,10 @@ class Strut:
         gas: the gas-spring model of both accumulators.
         damper_law: "linear" or "orifice" (static).
         orifice_reference_velocity: wheel velocity at which the orifice damper equals c, m/s.
+        levelling: ride-height levelling (static). If true, oil is added or removed at rest so that the strut
+            sits at its nominal static position at any load (as most hydropneumatic suspensions do); the gas
+            charges stay fixed, so the gas volumes, and with them the stiffness, still change with load. If false
+            the strut sinks or rises with the load towards its end stops.
     """
 
     piston_area: float = 1.9635e-3  # m^2
@@ -86,6 +90,7 @@ class Strut:
     gas: GasModel = GasModel()  # noqa: RUF009 (frozen, so a shared default is safe)
     damper_law: str = _static("linear")
     orifice_reference_velocity: float = 0.5  # m/s
+    levelling: bool = _static(False)
 
     def validate(self) -> None:
         """Raise `ValueError` naming the parameter for any value outside its physical range."""
@@ -155,6 +160,8 @@ def charge(strut: Strut, nominal_load, load=None) -> Charge:
     v = strut.gas.specific_volume(p)
     static_volumes = mass * v
     offset = (jnp.sum(volumes) - jnp.sum(static_volumes)) / strut.piston_area
+    if strut.levelling:
+        offset = jnp.zeros_like(offset)
     return Charge(gas_mass=mass, static_pressure=p, static_volumes=static_volumes, static_offset=offset)
 
 
