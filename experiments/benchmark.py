@@ -1,6 +1,7 @@
 """Benchmark: a Monte Carlo batch of quarter-car ride simulations, its design gradient, against SciPy and naive JAX.
 
-The case: the default quarter car (`hpsjax.vehicle.QuarterCar`), one accumulator (valve 3 closed), BWR nitrogen
+The case: the default quarter car (`hpsjax.vehicle.QuarterCar`), one accumulator (valve 3 closed: the static
+topology `Strut(accumulators=1)`), BWR nitrogen
 with the energy equation (`bwr-ee`), the linear damper network, an ISO 8608 class C road (seed 8608) at 20 m/s,
 10 s at dt = 1 ms (10,000 RK4 steps), float64. A batch of sprung masses is drawn from
 `hpsjax.design.LoadDistribution` (seed 0) with the accumulators charged at the nominal 600 kg
@@ -69,7 +70,9 @@ class BenchmarkCase:
         z, zr = sample_road(self.road, SPEED, self.dt, self.steps)
         self.road_height, self.road_rate = jnp.asarray(z)[None], jnp.asarray(zr)[None]
         self.excitation = Excitation(self.road_height, self.road_rate, jnp.zeros(2 * self.steps + 1))
-        self.strut = Strut(gas=GasModel("bwr-ee"), valve3_open=0.0, damper_law="linear")
+        # one accumulator: the static single-accumulator topology (valve 3 permanently closed; the results equal
+        # the two-accumulator strut with valve3_open = 0, which evaluates accumulator 2's gas for nothing)
+        self.strut = Strut(gas=GasModel("bwr-ee"), valve3_open=0.0, damper_law="linear", accumulators=1)
         self.design = jnp.array([1.0e-4, 3000.0])  # accumulator 1 volume m^3, damper 1 coefficient N s/m
 
     def sprung_masses(self, n: int) -> np.ndarray:

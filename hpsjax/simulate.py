@@ -138,7 +138,15 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
     compression_rate = y.unsprung_velocity - body_rate_at_strut
 
     mass = ch.gas_mass
-    gas_pressure = s.gas.pressure(mass, y.gas_volume, y.gas_temperature)
+    single = s.single_accumulator
+    if single:
+        # static one-accumulator topology: accumulator 2 is isolated at its static charge, only accumulator 1's
+        # gas is evaluated
+        m1, v1, t1 = mass[..., 0], y.gas_volume[..., 0], y.gas_temperature[..., 0]
+        p1 = s.gas.pressure(m1, v1, t1)
+        gas_pressure = jnp.stack([p1, jnp.broadcast_to(ch.static_pressure, p1.shape).astype(p1.dtype)], axis=-1)
+    else:
+        gas_pressure = s.gas.pressure(mass, y.gas_volume, y.gas_temperature)
     pc, flows = cylinder_pressure(s, y.valves, gas_pressure, s.piston_area * compression_rate)
     end_stop = end_stop_force(s, compression + ch.static_offset)
     strut_force = (pc - s.atmospheric_pressure) * s.piston_area + end_stop
@@ -151,7 +159,11 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
     unsprung_acc = (tyre_force - strut_force - v.unsprung_mass * GRAVITY) / v.unsprung_mass
 
     volume_rate = -flows
-    temperature_rate = s.gas.temperature_rate(mass, y.gas_volume, y.gas_temperature, volume_rate)
+    if single:
+        t_rate1 = s.gas.temperature_rate(m1, v1, t1, volume_rate[..., 0])
+        temperature_rate = jnp.stack([t_rate1, jnp.zeros_like(t_rate1)], axis=-1)
+    else:
+        temperature_rate = s.gas.temperature_rate(mass, y.gas_volume, y.gas_temperature, volume_rate)
     valve_rate = (commands - y.valves) / s.valve_time_constant
 
     dy = VehicleState(y.body_velocity, body_acc, y.unsprung_velocity, unsprung_acc, volume_rate,
@@ -177,7 +189,8 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
         "manoeuvre_power": jnp.dot(v.external_load(y.body_position, lateral_acceleration)
                                    - v.external_load(y.body_position, 0.0), y.body_velocity),
         "dissipated_power": jnp.sum(hydraulic_loss + tyre_loss),
-        "heat_to_gas": jnp.sum(s.gas.heat_flow(mass, y.gas_volume, y.gas_temperature)),
+        "heat_to_gas": jnp.sum(s.gas.heat_flow(m1, v1, t1) if single
+                               else s.gas.heat_flow(mass, y.gas_volume, y.gas_temperature)),
     }
     return dy, outputs
 
@@ -205,7 +218,7 @@ def equalisation_time_constant(setup: Setup, valves=None):
     With valve 3 open, accumulators 1 and 2 exchange oil through branch 1 and branch 2 in series: an RC mode with
     tau = (R_1 + R_2) C_1 C_2/(C_1 + C_2), C_i = V_i/(n p_s) the gas compliance (n = 1.4, nearly adiabatic) and
     R_i = 1/G_i the branch resistances. It is the stiffest mode of the strut; RK4 is stable for dt < 2.78 tau.
-    `inf` with valve 3 closed. `valves` (W, 3) defaults to fully open valves (the worst case a controller can set).
+    `inf` with valve 3 closed or with the one-accumulator topology (`Strut.accumulators = 1`). `valves` (W, 3) defaults to fully open valves (the worst case a controller can set).
     """
     from hpsjax.strut import _branch_conductances, _series
 

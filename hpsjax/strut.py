@@ -19,6 +19,12 @@ flow gives F = c dx/dt, i.e. a hydraulic resistance c/A^2 (Pa s/m^3). Valve open
 
 With valve 3 closed (s_3 = 0), G_2 = 0 and accumulator 2 is isolated at its own pressure.
 
+The topology is a static choice (`Strut.accumulators`): 2 (the 4S4 network above, the default) or 1, where valve 3
+is permanently closed and accumulator 2 stays isolated at its static charge, so the right-hand side evaluates one
+gas charge instead of two. Accumulator 2 keeps its place in the state (shapes (W, 2)); its volume and temperature
+stay at their static values and its pressure is the static pressure. The results equal those of the
+two-accumulator strut with valve 3 held closed (`valve3_open=0` and no controller opening it) to rounding.
+
 The `orifice` law adds a square-law orifice to each damper's laminar bleed (smooth and monotone):
 
     q(dp) = G_lam dp + K dp / (dp^2 + dp_s^2)^(1/4),
@@ -39,6 +45,7 @@ from hpsjax._checks import check_choice, check_positive, check_range, check_unit
 from hpsjax.gas import STANDARD_ATMOSPHERE, GasModel
 
 DAMPER_LAWS = ("linear", "orifice")
+ACCUMULATOR_COUNTS = (1, 2)
 
 
 def _static(default):
@@ -72,6 +79,8 @@ class Strut:
             sits at its nominal static position at any load (as most hydropneumatic suspensions do); the gas
             charges stay fixed, so the gas volumes, and with them the stiffness, still change with load. If false
             the strut sinks or rises with the load towards its end stops.
+        accumulators: topology (static): 2, the 4S4 network with valve 3; 1, valve 3 permanently closed and
+            accumulator 2 isolated at its static charge (valve-3 settings and commands are then ignored).
     """
 
     piston_area: float = 1.9635e-3  # m^2
@@ -91,6 +100,7 @@ class Strut:
     damper_law: str = _static("linear")
     orifice_reference_velocity: float = 0.5  # m/s
     levelling: bool = _static(False)
+    accumulators: int = _static(2)
 
     def validate(self) -> None:
         """Raise `ValueError` naming the parameter for any value outside its physical range."""
@@ -110,6 +120,12 @@ class Strut:
                     lower_inclusive=True)
         check_choice("damper_law", self.damper_law, DAMPER_LAWS)
         check_positive("orifice_reference_velocity", self.orifice_reference_velocity, "m/s")
+        check_choice("accumulators", self.accumulators, ACCUMULATOR_COUNTS)
+
+    @property
+    def single_accumulator(self) -> bool:
+        """True for the static one-accumulator topology (valve 3 permanently closed)."""
+        return self.accumulators == 1
 
     def replace(self, **changes) -> Strut:
         return dataclasses.replace(self, **changes)
@@ -199,6 +215,8 @@ def _branch_conductances(strut: Strut, valves):
     bypass = valves[..., :2]
     g_damper = area2 / c + bypass * area2 / cb
     g_valve3 = valves[..., 2] * area2 / strut.valve3_coefficient
+    if strut.single_accumulator:
+        g_valve3 = jnp.zeros_like(g_valve3)
     return g_damper[..., 0], g_damper[..., 1], g_valve3
 
 
@@ -234,6 +252,13 @@ def cylinder_pressure(strut: Strut, valves, gas_pressures, displaced_flow):
         displaced_flow: Q = A dx/dt, m^3/s, shape (...).
     """
     p1, p2 = gas_pressures[..., 0], gas_pressures[..., 1]
+    if strut.single_accumulator:
+        # valve 3 closed: branch 1 alone (the same arithmetic as the two-branch form with G_2 = 0)
+        if strut.damper_law == "linear":
+            g1 = _branch_conductances(strut, valves)[0]
+            pc = (displaced_flow + g1 * p1) / g1
+            return pc, jnp.stack([g1 * (pc - p1), jnp.zeros_like(pc)], axis=-1)
+        return _orifice_network(strut, valves, p1, p2, displaced_flow)
     g1, g2d, g3 = _branch_conductances(strut, valves)
     if strut.damper_law == "linear":
         g2 = _series(g3, g2d)
@@ -254,6 +279,8 @@ def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
     gb, ko, dps = _orifice_coefficients(strut, c)
     g_bypass = valves[..., :2] * area2 / cb
     g3 = valves[..., 2] * area2 / strut.valve3_coefficient
+    if strut.single_accumulator:
+        g3 = jnp.zeros_like(g3)
 
     def damper_flow(i, dp):
         return _orifice_flow(dp, gb[i], ko[i], dps[i]) + g_bypass[..., i] * dp
@@ -272,7 +299,11 @@ def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
         dp_d = jax.lax.custom_root(residual, dp_total * 0.5, solve, lambda g, y: y / g(jnp.ones_like(y)))
         return g3 * (dp_total - dp_d)
 
+    single = strut.single_accumulator
+
     def residual(pc):
+        if single:
+            return damper_flow(0, pc - p1) - displaced_flow
         return damper_flow(0, pc - p1) + branch2_flow(pc - p2) - displaced_flow
 
     def solve(f, x0):
@@ -286,10 +317,12 @@ def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
     g2 = _series(g3, g2d)
     pc0 = (displaced_flow + g1 * p1 + g2 * p2) / (g1 + g2)
     pc = jax.lax.custom_root(residual, pc0, solve, lambda g, y: y / g(jnp.ones_like(y)))
-    return pc, jnp.stack([damper_flow(0, pc - p1), branch2_flow(pc - p2)], axis=-1)
+    q2 = jnp.zeros_like(pc) if single else branch2_flow(pc - p2)
+    return pc, jnp.stack([damper_flow(0, pc - p1), q2], axis=-1)
 
 
 __all__ = [
+    "ACCUMULATOR_COUNTS",
     "DAMPER_LAWS",
     "Charge",
     "Strut",
