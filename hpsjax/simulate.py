@@ -14,6 +14,8 @@ constant of order 10 ms); RK4 at dt = 0.5-1 ms resolves them with margin (omega 
 from __future__ import annotations
 
 import dataclasses
+import itertools
+import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -252,8 +254,22 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
     def inputs(k):
         return zr[k], zr_rate[k], ay[k]
 
+    # the RK4 stage arithmetic runs on one flat state vector (per load): XLA then fuses the stage sums into a few
+    # passes instead of re-deriving the right-hand side inside every leaf's update
+    leaves0, treedef = jax.tree_util.tree_flatten(y0)
+    shapes = [leaf.shape for leaf in leaves0]
+    splits = list(itertools.accumulate(int(math.prod(shape)) for shape in shapes))[:-1]
+
+    def ravel(tree):
+        return jnp.concatenate([jnp.ravel(leaf) for leaf in jax.tree_util.tree_leaves(tree)])
+
+    def unravel(flat):
+        parts = jnp.split(flat, splits)
+        return jax.tree_util.tree_unflatten(treedef, [p.reshape(shape) for p, shape in zip(parts, shapes)])
+
     def step(carry, n_index):
-        y, c_state = carry
+        y_flat, c_state = carry
+        y = unravel(y_flat)
         k = 2 * n_index
         f0 = inputs(k)
         dy1, out = derivatives(setup, y, *f0, y.valves)
@@ -262,17 +278,17 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
                             lateral_acceleration=f0[2], roll_rate=roll_rate,
                             travel=out["compression"], travel_velocity=out["compression_rate"])
         commands, c_state = controller(meas, c_state, controller_params)
-        dy1 = dy1._replace(valves=(commands - y.valves) / strut.valve_time_constant)
-        dy2, _ = derivatives(setup, _axpy(0.5 * dt, dy1, y), *inputs(k + 1), commands)
-        dy3, _ = derivatives(setup, _axpy(0.5 * dt, dy2, y), *inputs(k + 1), commands)
-        dy4, _ = derivatives(setup, _axpy(dt, dy3, y), *inputs(k + 2), commands)
-        incr = jax.tree_util.tree_map(lambda a, b, c, d: (a + 2 * b + 2 * c + d) / 6, dy1, dy2, dy3, dy4)
-        y_next = _axpy(dt, incr, y)
+        dy1 = ravel(dy1._replace(valves=(commands - y.valves) / strut.valve_time_constant))
+        dy2 = ravel(derivatives(setup, unravel(y_flat + 0.5 * dt * dy1), *inputs(k + 1), commands)[0])
+        dy3 = ravel(derivatives(setup, unravel(y_flat + 0.5 * dt * dy2), *inputs(k + 1), commands)[0])
+        dy4 = ravel(derivatives(setup, unravel(y_flat + dt * dy3), *inputs(k + 2), commands)[0])
+        y_next = y_flat + dt * ((dy1 + 2 * dy2 + 2 * dy3 + dy4) / 6)
         saved = {name: out[name] for name in outputs} if outputs is not None else out
         saved["commands"] = commands
         return (y_next, c_state), saved
 
-    (y_end, _), history = jax.lax.scan(step, (y0, controller_state), jnp.arange(n))
+    (y_end, _), history = jax.lax.scan(step, (ravel(y0), controller_state), jnp.arange(n))
+    y_end = unravel(y_end)
     history = {k: jnp.moveaxis(v, 0, -1) for k, v in history.items()}
     return Trajectory(history=history, final_state=y_end, setup=setup)
 
