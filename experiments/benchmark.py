@@ -58,6 +58,28 @@ NOMINAL_SPRUNG_MASS = 600.0  # kg, QuarterCar's default sprung mass
 FLOP_PER_CYCLE_FLOAT64 = 32
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
+def wk_rms(acceleration, dt):
+    """`metrics.wk_weighted_rms` (the same primal computation) with its forward-mode derivative by the adjoint.
+
+    a_rms = |W a|/sqrt(N) with W the linear Wk weighting, so d a_rms = <W^T W a, da>/(N a_rms). The default JVP
+    weights every tangent (an FFT pair on the zero-padded 2^15 samples per load and tangent); here W^T W a is
+    computed once from the primal (one `jax.vjp` of the weighting) and each tangent costs one dot product. Exact
+    (equal to autodiff of `wk_weighted_rms` to rounding), and the tangents' FFT buffers disappear.
+    """
+    return metrics.wk_weighted_rms(acceleration, dt)
+
+
+@wk_rms.defjvp
+def _wk_rms_jvp(dt, primals, tangents):
+    (a,), (a_dot,) = primals, tangents
+    weighted, weighting_vjp = jax.vjp(lambda x: metrics.wk_weighted(x, dt), a)
+    value = metrics.rms(weighted)
+    (adjoint,) = weighting_vjp(weighted)
+    scale = jnp.where(value > 0, 1.0 / (a.shape[-1] * jnp.where(value > 0, value, 1.0)), 0.0)
+    return value, jnp.sum(adjoint * a_dot, axis=-1) * scale
+
+
 @dataclasses.dataclass
 class BenchmarkCase:
     """The road, time step and base strut of the benchmark; `sprung_masses(n)` draws the load batch."""
@@ -87,7 +109,7 @@ class BenchmarkCase:
         vehicle = QuarterCar(sprung_mass=sprung_mass, nominal_sprung_mass=NOMINAL_SPRUNG_MASS)
         trajectory = simulate(vehicle, self.strut_for(design), self.excitation, self.dt,
                               outputs=("body_acceleration",))
-        return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], self.dt)
+        return wk_rms(trajectory.history["body_acceleration"][0], self.dt)
 
     def batch_objective(self, design, sprung_masses):
         return jax.vmap(lambda m: self.objective(design, m))(sprung_masses)
