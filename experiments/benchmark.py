@@ -35,19 +35,36 @@ import sys
 import time
 from pathlib import Path
 
-import _common
-import jax
-import jax.numpy as jnp
-import numpy as np
+# The library runs the batch on every core: XLA:CPU gives one host device one thread, so the CPU is split into one
+# device per core before JAX starts and the batch is sharded over them (`hpsjax.parallel`); `--devices N` or an
+# XLA_FLAGS that already sets the count takes precedence. The naive version runs as written, on one device.
+if "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+    _argv = sys.argv[1:]
+    _n = _argv[_argv.index("--devices") + 1] if "--devices" in _argv[:-1] else str(os.cpu_count() or 1)
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}").strip()
 
-import naive_jax
-from hpsjax import metrics
-from hpsjax.design import LoadDistribution
-from hpsjax.gas import DEFAULT_BWR, MOLAR_MASS, UNIVERSAL_GAS_CONSTANT, GasModel
-from hpsjax.road import iso8608_profile, sample_road
-from hpsjax.simulate import Excitation, _axpy, derivatives, initial_state, make_setup, simulate
-from hpsjax.strut import Strut
-from hpsjax.vehicle import GRAVITY, QuarterCar
+import _common  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from jax.sharding import NamedSharding, PartitionSpec  # noqa: E402
+
+import naive_jax  # noqa: E402
+from hpsjax import metrics  # noqa: E402
+from hpsjax.design import LoadDistribution  # noqa: E402
+from hpsjax.gas import DEFAULT_BWR, MOLAR_MASS, UNIVERSAL_GAS_CONSTANT, GasModel  # noqa: E402
+from hpsjax.parallel import BATCH_AXIS, batch_mesh  # noqa: E402
+from hpsjax.road import iso8608_profile, sample_road  # noqa: E402
+from hpsjax.simulate import Excitation, _axpy, derivatives, initial_state, make_setup, simulate  # noqa: E402
+from hpsjax.strut import Strut  # noqa: E402
+from hpsjax.vehicle import GRAVITY, QuarterCar  # noqa: E402
+
+
+def sharded(masses):
+    """The batch laid out over all devices along the mesh axis `batch` (one device if it does not divide)."""
+    if masses.shape[0] % jax.device_count():
+        return jax.device_put(masses, jax.devices()[0])
+    return jax.device_put(masses, NamedSharding(batch_mesh(), PartitionSpec(BATCH_AXIS)))
 
 SPEED = 20.0  # m/s
 ROAD_SEED = 8608
@@ -285,7 +302,7 @@ def scipy_body_acceleration(road, sprung_mass: float, steps: int, dt: float, des
 def _child_gradient(mode: str, batch: int, steps: int, repeats: int) -> dict:
     """Run in the child: compile the gradient, time it (median of repeats after a warm-up), report VmHWM."""
     case = BenchmarkCase(steps=steps)
-    masses = jnp.asarray(case.sprung_masses(batch))
+    masses = sharded(jnp.asarray(case.sprung_masses(batch)))
     baseline = _vm_hwm()
     compile_s, run_s, gradient, compiled = compile_and_time(gradient_function(case, mode), case.design, masses,
                                                             repeats=repeats)
@@ -331,7 +348,8 @@ def gradient_function(case: BenchmarkCase, mode: str):
 def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int = 1, reverse_batch: int = 16,
                   progress=print) -> dict:
     case = BenchmarkCase(steps=steps)
-    masses = jnp.asarray(case.sprung_masses(batch))
+    one_device = jax.device_put(jnp.asarray(case.sprung_masses(batch)), jax.devices()[0])
+    masses = sharded(one_device)
     out = {"batch": batch, "steps": steps, "dt": case.dt, "device_count": jax.device_count(),
            "jax_version": jax.__version__, "cpu": cpu_model(), "cpu_cores": os.cpu_count(),
            "load_average_1min": os.getloadavg()[0]}
@@ -339,6 +357,10 @@ def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int 
     progress("hpsjax forward ...")
     compile_s, run_s, objective, _ = compile_and_time(case.batch_objective, case.design, masses, repeats=repeats)
     out.update(jax_compile_s=compile_s, jax_batch_run_s=run_s, jax_steps_per_s=batch * steps / run_s)
+    if jax.device_count() > 1:
+        progress("hpsjax forward on one device ...")
+        _, run_one, _, _ = compile_and_time(case.batch_objective, case.design, one_device, repeats=repeats)
+        out.update(jax_batch_run_s_one_device=run_one, jax_steps_per_s_one_device=batch * steps / run_one)
 
     progress("hpsjax gradient (forward mode, in a child process) ...")
     child = measure_in_child("forward", batch, steps, repeats)
@@ -366,9 +388,11 @@ def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int 
 
     progress("naive JAX ...")
     naive = jax.jit(lambda m: naive_jax.batch_objective(m, case.road_height[0], case.road_rate[0], case.dt))
-    n_compile, n_run, naive_objective, _ = compile_and_time(naive, masses, repeats=repeats)
+    n_compile, n_run, naive_objective, _ = compile_and_time(naive, one_device, repeats=repeats)
     out.update(naive_compile_s=n_compile, naive_batch_run_s=n_run, naive_steps_per_s=batch * steps / n_run,
-               forward_over_naive_throughput=(batch * steps / run_s) / (batch * steps / n_run))
+               forward_over_naive_throughput=n_run / run_s)
+    if "jax_batch_run_s_one_device" in out:
+        out["forward_over_naive_throughput_one_device"] = n_run / out["jax_batch_run_s_one_device"]
 
     progress("SciPy solve_ivp ...")
     scipy_times, scipy_objective, nfev = [], [], 0
@@ -429,6 +453,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3, help="timed repeats after the warm-up (median; default 3)")
     p.add_argument("--reverse-batch", type=int, default=None,
                    help="loads for the reverse-mode gradient (default 16; 0 skips it, the default with --quick)")
+    p.add_argument("--devices", type=int, default=None,
+                   help="XLA host devices for the library's batch (default: one per core; read before JAX starts)")
     p.add_argument("--child-gradient", choices=("forward", "reverse"), help=argparse_suppress())
     args = p.parse_args(argv)
     batch = args.batch or (8 if args.quick else 1024)

@@ -374,3 +374,31 @@ def test_bad_inputs_raise_before_compilation(name, bad, monkeypatch):
     ex = sim.Excitation(jnp.zeros((1, 21)), jnp.zeros((1, 21)), jnp.zeros(21))
     with pytest.raises(ValueError, match=rf"^{name} = "):
         sim.simulate(case["vehicle"], case["strut"], ex, case["dt"])
+
+
+def test_single_accumulator_topology_equals_valve3_closed():
+    dt, duration = 1e-3, 0.6
+    ex = excitation(dt, duration, lambda t, xp: gaussian(t, 0.03, 0.25, 0.05, xp))
+    two = Strut(valve3_open=0.0)
+    one = Strut(accumulators=1, valve3_open=1.0)  # valve 3 settings are ignored by the one-accumulator strut
+    m_two = sim.summary_metrics(sim.simulate(QuarterCar(), two, ex, dt), dt)
+    m_one = sim.summary_metrics(sim.simulate(QuarterCar(), one, ex, dt), dt)
+    assert float(m_two["max_compression"]) > 5e-3  # a real response, not rest
+    for key in ("max_compression", "peak_gas_pressure", "peak_gas_temperature", "wk_rms_sprung_acceleration"):
+        np.testing.assert_allclose(m_one[key], m_two[key], rtol=1e-12)
+
+
+@pytest.mark.parametrize("levelling", [False, True])
+def test_levelling_keeps_the_nominal_ride_height(levelling):
+    vehicle = QuarterCar(sprung_mass=700.0, nominal_sprung_mass=600.0)
+    setup = sim.make_setup(vehicle, Strut(levelling=levelling))
+    offset = float(setup.charge.static_offset[0])
+    p = float(setup.charge.static_pressure[0])
+    if levelling:
+        assert offset == 0.0
+    else:
+        # the heavier load compresses the fixed charges: the strut sits lower by the oil displaced
+        v_nominal = np.sum(Strut().accumulator_volumes)
+        assert offset > 0.01
+        assert abs(offset * Strut().piston_area - (v_nominal - float(np.sum(setup.charge.static_volumes[0])))) < 1e-12
+    assert abs(p - (101325.0 + 700.0 * GRAVITY / Strut().piston_area)) < 1e-6
