@@ -41,7 +41,8 @@ from pathlib import Path
 if "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
     _argv = sys.argv[1:]
     _n = _argv[_argv.index("--devices") + 1] if "--devices" in _argv[:-1] else str(os.cpu_count() or 1)
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}").strip()
+    _flags = os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}"
+    os.environ["XLA_FLAGS"] = _flags.strip()
 
 import _common  # noqa: E402
 import jax  # noqa: E402
@@ -467,7 +468,8 @@ def main(argv=None) -> int:
     _common.check_outputs(args)
     progress = functools.partial(print, file=sys.stderr, flush=True)
     results = run_benchmark(batch, steps, repeats=1 if args.quick else args.repeats,
-                            reverse_batch=(0 if args.quick else 16) if args.reverse_batch is None else args.reverse_batch,
+                            reverse_batch=((0 if args.quick else 16) if args.reverse_batch is None
+                                           else args.reverse_batch),
                             progress=progress)
     if args.plot is not None:
         plot(results, args.plot)

@@ -21,7 +21,6 @@ import time
 import _common
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from hpsjax import metrics
 from hpsjax.gas import DEFAULT_BWR, GAS_CONSTANT, MOLAR_MASS, STANDARD_ATMOSPHERE, UNIVERSAL_GAS_CONSTANT, ideal_cv

@@ -220,7 +220,8 @@ def equalisation_time_constant(setup: Setup, valves=None):
     With valve 3 open, accumulators 1 and 2 exchange oil through branch 1 and branch 2 in series: an RC mode with
     tau = (R_1 + R_2) C_1 C_2/(C_1 + C_2), C_i = V_i/(n p_s) the gas compliance (n = 1.4, nearly adiabatic) and
     R_i = 1/G_i the branch resistances. It is the stiffest mode of the strut; RK4 is stable for dt < 2.78 tau.
-    `inf` with valve 3 closed or with the one-accumulator topology (`Strut.accumulators = 1`). `valves` (W, 3) defaults to fully open valves (the worst case a controller can set).
+    `inf` with valve 3 closed or with the one-accumulator topology (`Strut.accumulators = 1`). `valves` (W, 3)
+    defaults to fully open valves (the worst case a controller can set).
     """
     from hpsjax.strut import _branch_conductances, _series
 
