@@ -110,8 +110,8 @@ def _smooth_max(x, beta, axis=-1):
     return jax.nn.logsumexp(beta * x, axis=axis) / beta
 
 
-def _flat(x, n_keep=1):
-    """Merge all but the last `n_keep` axes' ... helper: flatten struts/accumulators before time."""
+def _flat(x):
+    """Merge the strut and accumulator axes in front of the time axis: shape (..., N) -> (M, N)."""
     return jnp.reshape(x, (-1, x.shape[-1]))
 
 
