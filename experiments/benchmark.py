@@ -56,7 +56,7 @@ from hpsjax.design import LoadDistribution  # noqa: E402
 from hpsjax.gas import DEFAULT_BWR, MOLAR_MASS, UNIVERSAL_GAS_CONSTANT, GasModel  # noqa: E402
 from hpsjax.parallel import BATCH_AXIS, batch_mesh  # noqa: E402
 from hpsjax.road import iso8608_profile, sample_road  # noqa: E402
-from hpsjax.simulate import Excitation, _axpy, derivatives, initial_state, make_setup, simulate  # noqa: E402
+from hpsjax.simulate import Excitation, derivatives, initial_state, make_setup, simulate  # noqa: E402
 from hpsjax.strut import Strut  # noqa: E402
 from hpsjax.vehicle import GRAVITY, QuarterCar  # noqa: E402
 
@@ -154,8 +154,16 @@ def compile_and_time(fn, *args, repeats: int = 3):
     return compile_s, statistics.median(runs), result, compiled
 
 
+def _axpy(a, x, y):
+    return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
+
+
 def rk4_step_cost(case: BenchmarkCase, batch: int) -> dict:
-    """XLA's count of the floating-point work of one RK4 step of the batch (4 right-hand sides), per load."""
+    """XLA's count of the floating-point work of one RK4 step of the batch (4 right-hand sides), per load.
+
+    The step is written on the state pytree; the library runs the same arithmetic on a flat state vector, which
+    changes XLA's fusion, not the number of floating-point operations.
+    """
     strut = case.strut
 
     def setup(m):

@@ -14,12 +14,11 @@ constant of order 10 ms); RK4 at dt = 0.5-1 ms resolves them with margin (omega 
 from __future__ import annotations
 
 import dataclasses
-import itertools
-import math
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
+import jax.flatten_util
 import jax.numpy as jnp
 
 from hpsjax import metrics
@@ -240,10 +239,6 @@ def equalisation_time_constant(setup: Setup, valves=None):
 _STABILITY_FACTOR = 2.0
 
 
-def _axpy(a, x, y):
-    return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
-
-
 def _simulate(vehicle, strut, excitation, dt, controller, controller_params, controller_state, outputs):
     setup = make_setup(vehicle, strut)
     y0 = initial_state(setup)
@@ -257,16 +252,10 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
 
     # the RK4 stage arithmetic runs on one flat state vector (per load): XLA then fuses the stage sums into a few
     # passes instead of re-deriving the right-hand side inside every leaf's update
-    leaves0, treedef = jax.tree_util.tree_flatten(y0)
-    shapes = [leaf.shape for leaf in leaves0]
-    splits = list(itertools.accumulate(int(math.prod(shape)) for shape in shapes))[:-1]
+    y0_flat, unravel = jax.flatten_util.ravel_pytree(y0)
 
     def ravel(tree):
-        return jnp.concatenate([jnp.ravel(leaf) for leaf in jax.tree_util.tree_leaves(tree)])
-
-    def unravel(flat):
-        parts = jnp.split(flat, splits)
-        return jax.tree_util.tree_unflatten(treedef, [p.reshape(shape) for p, shape in zip(parts, shapes)])
+        return jax.flatten_util.ravel_pytree(tree)[0]
 
     def step(carry, n_index):
         y_flat, c_state = carry
@@ -288,7 +277,7 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
         saved["commands"] = commands
         return (y_next, c_state), saved
 
-    (y_end, _), history = jax.lax.scan(step, (ravel(y0), controller_state), jnp.arange(n))
+    (y_end, _), history = jax.lax.scan(step, (y0_flat, controller_state), jnp.arange(n))
     y_end = unravel(y_end)
     history = {k: jnp.moveaxis(v, 0, -1) for k, v in history.items()}
     return Trajectory(history=history, final_state=y_end, setup=setup)
@@ -324,7 +313,8 @@ def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, 
             shape (W, 3), new controller state), evaluated once per step inside the scan; default passive (the
             strut's own valve settings). Static: a new function compiles anew.
         controller_params, controller_state: its parameters and initial state (pytrees).
-        outputs: names of the outputs to keep (static); `None` keeps all.
+        outputs: names of the outputs to keep (static); `None` keeps all. The valve commands (`commands`,
+            shape (W, 3, N)) are always kept.
 
     Parameters are validated when they are concrete (before compilation); inside an outer `jit` or `vmap` they are
     not, and the caller is responsible for physical values.
