@@ -36,13 +36,17 @@ import time
 from pathlib import Path
 
 # The library runs the batch on every core: XLA:CPU gives one host device one thread, so the CPU is split into one
-# device per core before JAX starts and the batch is sharded over them (`hpsjax.parallel`); `--devices N` or an
-# XLA_FLAGS that already sets the count takes precedence. The naive version runs as written, on one device.
-if "--xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-    _argv = sys.argv[1:]
-    _n = _argv[_argv.index("--devices") + 1] if "--devices" in _argv[:-1] else str(os.cpu_count() or 1)
-    _flags = os.environ.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={_n}"
-    os.environ["XLA_FLAGS"] = _flags.strip()
+# device per core before JAX starts and the batch is sharded over them; LLVM is asked for 512-bit vectors
+# (`hpsjax.parallel.configure_cpu`). `--devices N`, `--vector-width 0` (LLVM's default) or flags already in
+# XLA_FLAGS take precedence. The naive version runs in the same process (the same compiler flags), on one device.
+if __name__ == "__main__":
+    from hpsjax.parallel import configure_cpu
+
+    def _option(name, default):
+        argv = sys.argv[1:]
+        return int(argv[argv.index(name) + 1]) if name in argv[:-1] else default
+
+    configure_cpu(_option("--devices", None), _option("--vector-width", 512) or None)
 
 import _common  # noqa: E402
 import jax  # noqa: E402
@@ -76,28 +80,6 @@ NOMINAL_SPRUNG_MASS = 600.0  # kg, QuarterCar's default sprung mass
 FLOP_PER_CYCLE_FLOAT64 = 32
 
 
-@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
-def wk_rms(acceleration, dt):
-    """`metrics.wk_weighted_rms` (the same primal computation) with its forward-mode derivative by the adjoint.
-
-    a_rms = |W a|/sqrt(N) with W the linear Wk weighting, so d a_rms = <W^T W a, da>/(N a_rms). The default JVP
-    weights every tangent (an FFT pair on the zero-padded 2^15 samples per load and tangent); here W^T W a is
-    computed once from the primal (one `jax.vjp` of the weighting) and each tangent costs one dot product. Exact
-    (equal to autodiff of `wk_weighted_rms` to rounding), and the tangents' FFT buffers disappear.
-    """
-    return metrics.wk_weighted_rms(acceleration, dt)
-
-
-@wk_rms.defjvp
-def _wk_rms_jvp(dt, primals, tangents):
-    (a,), (a_dot,) = primals, tangents
-    weighted, weighting_vjp = jax.vjp(lambda x: metrics.wk_weighted(x, dt), a)
-    value = metrics.rms(weighted)
-    (adjoint,) = weighting_vjp(weighted)
-    scale = jnp.where(value > 0, 1.0 / (a.shape[-1] * jnp.where(value > 0, value, 1.0)), 0.0)
-    return value, jnp.sum(adjoint * a_dot, axis=-1) * scale
-
-
 @dataclasses.dataclass
 class BenchmarkCase:
     """The road, time step and base strut of the benchmark; `sprung_masses(n)` draws the load batch."""
@@ -127,7 +109,7 @@ class BenchmarkCase:
         vehicle = QuarterCar(sprung_mass=sprung_mass, nominal_sprung_mass=NOMINAL_SPRUNG_MASS)
         trajectory = simulate(vehicle, self.strut_for(design), self.excitation, self.dt,
                               outputs=("body_acceleration",))
-        return wk_rms(trajectory.history["body_acceleration"][0], self.dt)
+        return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], self.dt)
 
     def batch_objective(self, design, sprung_masses):
         return jax.vmap(lambda m: self.objective(design, m))(sprung_masses)
@@ -360,6 +342,7 @@ def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int 
     one_device = jax.device_put(jnp.asarray(case.sprung_masses(batch)), jax.devices()[0])
     masses = sharded(one_device)
     out = {"batch": batch, "steps": steps, "dt": case.dt, "device_count": jax.device_count(),
+           "xla_flags": os.environ.get("XLA_FLAGS", ""),
            "jax_version": jax.__version__, "cpu": cpu_model(), "cpu_cores": os.cpu_count(),
            "load_average_1min": os.getloadavg()[0]}
 
@@ -464,6 +447,9 @@ def main(argv=None) -> int:
                    help="loads for the reverse-mode gradient (default 16; 0 skips it, the default with --quick)")
     p.add_argument("--devices", type=int, default=None,
                    help="XLA host devices for the library's batch (default: one per core; read before JAX starts)")
+    p.add_argument("--vector-width", type=int, default=512, choices=(0, 128, 256, 512),
+                   help="LLVM's preferred vector width in bits for both JAX versions (default 512; 0: LLVM's "
+                        "default; read before JAX starts)")
     p.add_argument("--child-gradient", choices=("forward", "reverse"), help=argparse_suppress())
     args = p.parse_args(argv)
     batch = args.batch or (8 if args.quick else 1024)

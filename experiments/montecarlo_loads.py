@@ -3,9 +3,10 @@
 Sprung masses are drawn from `hpsjax.design.LoadDistribution` (accumulators charged at the nominal 600 kg); each
 load's ISO 2631-1 Wk-weighted RMS sprung acceleration is computed by `hpsjax.parallel.sharded_vmap`: the batch is
 padded to a multiple of the device count and split over a one-dimensional `jax.sharding.Mesh`. The per-load values
-are the same on any number of devices. To use several CPU cores of one host, start with
-`XLA_FLAGS=--xla_force_host_platform_device_count=N`; on a cluster, `--distributed` calls
-`jax.distributed.initialize()` (coordinator and process ids from the environment, e.g. SLURM).
+are the same on any number of devices. On one host the script splits the CPU into one XLA device per core
+(`hpsjax.parallel.configure_cpu`; `XLA_FLAGS=--xla_force_host_platform_device_count=N` overrides); on a
+cluster, `--distributed` calls `jax.distributed.initialize()` (coordinator and process ids from the environment,
+e.g. SLURM).
 
 Usage: python experiments/montecarlo_loads.py [--loads N] [--steps N] [--quick] [--json OUT] [--distributed]
 """
@@ -15,13 +16,19 @@ from __future__ import annotations
 import sys
 import time
 
-import _common
-import jax
-import jax.numpy as jnp
-import numpy as np
+if __name__ == "__main__":
+    # one XLA host device per core and 512-bit vectors, unless XLA_FLAGS already says otherwise
+    from hpsjax.parallel import configure_cpu
 
-from benchmark import BenchmarkCase
-from hpsjax import parallel
+    configure_cpu()
+
+import _common  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from benchmark import BenchmarkCase  # noqa: E402
+from hpsjax import parallel  # noqa: E402
 
 
 def main(argv=None) -> int:

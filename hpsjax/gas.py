@@ -224,6 +224,44 @@ def _bwr_cv_residual(T, v, k: BWRConstants):
     return molar * 1000.0 / MOLAR_MASS
 
 
+def _ideal_cv_fast(T, inv_T):
+    """c_v0(T) of `ideal_cv_unchecked` with one exponential and one division (Horner form), J/(kg K).
+
+    The Einstein term u^2 e^u/(e^u - 1)^2 is written w u^2/(1 - w)^2 with w = e^(-u): no overflow, and no
+    cancellation in 1 - w for u = n9/T >= 1.7 (T <= 2000 K, the correlation's range).
+    """
+    n1, n2, n3, n4, n5, n6, n7, n8, n9 = _CP0
+    u = n9 * inv_T
+    w = jnp.exp(-u)
+    x = u / (1.0 - w)
+    cp0 = ((n1 * inv_T + n2) * inv_T + n3) * inv_T + n4 + ((n7 * T + n6) * T + n5) * T + n8 * w * x * x
+    return GAS_CONSTANT * (cp0 - 1.0)
+
+
+def _bwr_properties(T, inv_T, rho, k: BWRConstants):
+    """P (Pa), (dP/dT)_v (Pa/K) and c_v (J/(kg K)) of BWR nitrogen in one pass, from T, 1/T and the molar density
+    rho (kmol/m^3): the simulation's hot path. The same closed forms as `_bwr_pressure`, `_bwr_dpdt`,
+    `ideal_cv_unchecked` + `_bwr_cv_residual`, sharing the powers of rho and 1/T and exp(-gamma rho^2), so that
+    one right-hand side costs two exponentials and two divisions (equal to the separate forms to rounding:
+    tests/test_gas.py)."""
+    _, ru = _molar(k)
+    inv_T2 = inv_T * inv_T
+    rho2 = rho * rho
+    rho3 = rho2 * rho
+    g = k.gamma * rho2
+    e = jnp.exp(-g)
+    c_term = k.c * rho3 * (1.0 + g) * e  # c rho^3 (1 + gamma rho^2) e^(-gamma rho^2)
+    molar_pressure = (rho * ru * T + (k.B0 * ru * T - k.A0 - k.C0 * inv_T2) * rho2 + (k.b * ru * T - k.a) * rho3
+                      + k.a * k.alpha * rho3 * rho3 + c_term * inv_T2)
+    molar_dpdt = rho * ru + (k.B0 * ru + 2.0 * k.C0 * inv_T2 * inv_T) * rho2 + k.b * ru * rho3 \
+        - 2.0 * c_term * inv_T2 * inv_T
+    # residual c_v: 6/T^3 [C0 rho - (c/gamma)(1 - (1 + g/2) e^(-g))]; 1 - e^(-g) loses nothing for the
+    # densities of a strut (g > 1e-3), and the term vanishes with rho anyway
+    molar_cv = 6.0 * inv_T2 * inv_T * (k.C0 * rho - k.c / k.gamma * (1.0 - (1.0 + 0.5 * g) * e))
+    cv = _ideal_cv_fast(T, inv_T) + molar_cv * (1000.0 / MOLAR_MASS)
+    return 1000.0 * molar_pressure, 1000.0 * molar_dpdt, cv
+
+
 def bwr_pressure(T, v, constants: BWRConstants = DEFAULT_BWR):
     """BWR pressure of nitrogen, Pa (closed form of P = -(da/dv)_T).
 
@@ -389,6 +427,36 @@ class GasModel:
             dpdt = GAS_CONSTANT / v
         heat = (self.ambient_temperature - temperature) / self.thermal_time_constant
         return heat - temperature / cv * dpdt * v_rate
+
+    def pressure_and_heating(self, mass, volume, temperature):
+        """The gas pressure P (Pa) and the adiabatic heating coefficient h (K/m^3) in one pass, for the
+        right-hand side: dT/dt = (T_a - T)/tau + h dV/dt for the `-ee` models, h dV/dt for `ideal-adiabatic`,
+        0 for the isothermal ones (`temperature_rate` is the same equation written out).
+
+        h = -T (dP/dT)_v/(m c_v) (energy equation), -(n - 1) T/V (polytropic), 0 (isothermal).
+        """
+        if self.is_isothermal:
+            return self.pressure(mass, volume, temperature), jnp.zeros_like(jnp.asarray(volume * temperature))
+        if self.name == "ideal-adiabatic":
+            inv_volume = 1.0 / volume
+            return (GAS_CONSTANT * temperature * mass * inv_volume,
+                    -(self.exponent() - 1.0) * temperature * inv_volume)
+        inv_volume = 1.0 / volume
+        inv_T = 1.0 / temperature
+        if self.is_real_gas:
+            rho = mass * inv_volume * (1.0 / MOLAR_MASS)
+            pressure, dpdt, cv = _bwr_properties(temperature, inv_T, rho, self.constants)
+        else:
+            pressure = GAS_CONSTANT * temperature * mass * inv_volume
+            dpdt = GAS_CONSTANT * mass * inv_volume
+            cv = _ideal_cv_fast(temperature, inv_T)
+        return pressure, -temperature * dpdt / (mass * cv)
+
+    def heating_rate(self, temperature):
+        """The wall heat term of the energy equation, (T_a - T)/tau, K/s (0 without the energy equation)."""
+        if not self.has_energy_equation:
+            return jnp.zeros_like(jnp.asarray(temperature, dtype=float))
+        return (self.ambient_temperature - temperature) * (1.0 / self.thermal_time_constant)
 
     def heat_flow(self, mass, volume, temperature):
         """Heat flow from the wall into the gas, W: m c_v (T_a - T)/tau for the `-ee` models, else 0.

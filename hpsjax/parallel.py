@@ -9,11 +9,13 @@ those of one device (each simulation is computed by the same code on its own dat
 On one host the CPU can be split into several XLA devices with
 `XLA_FLAGS=--xla_force_host_platform_device_count=N` (set before JAX starts), which is how the batch uses all
 cores; on GPU nodes and clusters call `jax.distributed.initialize()` first and the mesh spans every process's
-devices (docs: README, "Performance").
+devices (docs: README, "Performance"). `configure_cpu` sets that flag, and LLVM's preferred vector width, for a
+script before JAX starts.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 
 import jax
@@ -22,6 +24,46 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 BATCH_AXIS = "batch"
+
+_DEVICE_FLAG = "--xla_force_host_platform_device_count"
+_VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
+
+
+def configure_cpu(devices: int | None = None, vector_width: int | None = 512) -> str:
+    """Set this process's XLA CPU flags (`XLA_FLAGS`) before JAX starts; returns the resulting flags.
+
+    - `devices` host devices (default: one per core, `os.cpu_count()`): XLA:CPU runs one device's work on one
+      thread, so a batch sharded over the devices (`sharded_vmap`) uses every core.
+    - `vector_width` bits for LLVM's preferred vector width (`None` leaves LLVM's default, 256 bits on AVX-512
+      CPUs): measured on this project's benchmark machine (Xeon, AVX-512), 512-bit vectors make the benchmark's
+      forward run 1.1-1.3x and its forward-mode gradient 1.2-1.4x faster (docs/PERFORMANCE_NOTES.md); on CPUs
+      without AVX-512 the flag changes nothing. Results are unchanged (no fast-math).
+
+    Flags already present in `XLA_FLAGS` are kept (the user's choice wins). The library never calls this itself:
+    scripts do, first thing (`experiments/benchmark.py`, `experiments/montecarlo_loads.py`).
+
+    Raises:
+        RuntimeError: if JAX's backends are already initialised (the flags would be ignored).
+        ValueError: for devices < 1 or a vector width other than 128, 256 or 512.
+    """
+    from jax._src import xla_bridge
+
+    devices = (os.cpu_count() or 1) if devices is None else int(devices)
+    if devices < 1:
+        raise ValueError(f"devices = {devices} is outside the allowed range [1, inf)")
+    if vector_width is not None and vector_width not in (128, 256, 512):
+        raise ValueError(f"vector_width = {vector_width!r} (bits) is not one of 128, 256, 512")
+    flags = os.environ.get("XLA_FLAGS", "")
+    wanted = {_DEVICE_FLAG: devices}
+    if vector_width is not None:
+        wanted[_VECTOR_FLAG] = vector_width
+    missing = {name: value for name, value in wanted.items() if name not in flags}
+    if missing and xla_bridge.backends_are_initialized():
+        raise RuntimeError("configure_cpu() must run before JAX starts its backends (before the first array or "
+                           "computation); XLA_FLAGS are read once")
+    flags = " ".join([flags.strip()] + [f"{name}={value}" for name, value in missing.items()]).strip()
+    os.environ["XLA_FLAGS"] = flags
+    return flags
 
 
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
@@ -83,4 +125,4 @@ def sharded_vmap(fn: Callable, mesh: Mesh | None = None) -> Callable:
     return run
 
 
-__all__ = ["BATCH_AXIS", "batch_mesh", "pad_batch", "padded_size", "shard_batch", "sharded_vmap"]
+__all__ = ["BATCH_AXIS", "batch_mesh", "configure_cpu", "pad_batch", "padded_size", "shard_batch", "sharded_vmap"]

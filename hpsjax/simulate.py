@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.flatten_util
 import jax.numpy as jnp
+import numpy as np
 
 from hpsjax import metrics
 from hpsjax._checks import check_positive, is_concrete
@@ -144,10 +145,10 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
         # static one-accumulator topology: accumulator 2 is isolated at its static charge, only accumulator 1's
         # gas is evaluated
         m1, v1, t1 = mass[..., 0], y.gas_volume[..., 0], y.gas_temperature[..., 0]
-        p1 = s.gas.pressure(m1, v1, t1)
+        p1, heating1 = s.gas.pressure_and_heating(m1, v1, t1)
         gas_pressure = jnp.stack([p1, jnp.broadcast_to(ch.static_pressure, p1.shape).astype(p1.dtype)], axis=-1)
     else:
-        gas_pressure = s.gas.pressure(mass, y.gas_volume, y.gas_temperature)
+        gas_pressure, heating = s.gas.pressure_and_heating(mass, y.gas_volume, y.gas_temperature)
     pc, flows = cylinder_pressure(s, y.valves, gas_pressure, s.piston_area * compression_rate)
     end_stop = end_stop_force(s, compression + ch.static_offset)
     strut_force = (pc - s.atmospheric_pressure) * s.piston_area + end_stop
@@ -155,17 +156,19 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
     deflection = setup.static_tyre_force / v.tyre_stiffness + road_height - y.unsprung_position
     tyre_force = jnp.maximum(v.tyre_stiffness * deflection + v.tyre_damping * (road_rate - y.unsprung_velocity), 0.0)
 
+    # divisions by parameters are multiplications by their (loop-invariant) reciprocals
     gravity = jnp.zeros_like(body_mass).at[0].set(body_mass[0] * GRAVITY)
-    body_acc = (jac.T @ strut_force + v.external_load(y.body_position, lateral_acceleration) - gravity) / body_mass
-    unsprung_acc = (tyre_force - strut_force - v.unsprung_mass * GRAVITY) / v.unsprung_mass
+    body_acc = (jac.T @ strut_force + v.external_load(y.body_position, lateral_acceleration) - gravity) \
+        * (1.0 / body_mass)
+    unsprung_acc = (tyre_force - strut_force) * (1.0 / v.unsprung_mass) - GRAVITY
 
     volume_rate = -flows
     if single:
-        t_rate1 = s.gas.temperature_rate(m1, v1, t1, volume_rate[..., 0])
+        t_rate1 = s.gas.heating_rate(t1) + heating1 * volume_rate[..., 0]
         temperature_rate = jnp.stack([t_rate1, jnp.zeros_like(t_rate1)], axis=-1)
     else:
-        temperature_rate = s.gas.temperature_rate(mass, y.gas_volume, y.gas_temperature, volume_rate)
-    valve_rate = (commands - y.valves) / s.valve_time_constant
+        temperature_rate = s.gas.heating_rate(y.gas_temperature) + heating * volume_rate
+    valve_rate = (commands - y.valves) * (1.0 / s.valve_time_constant)
 
     dy = VehicleState(y.body_velocity, body_acc, y.unsprung_velocity, unsprung_acc, volume_rate,
                       temperature_rate, valve_rate)
@@ -239,48 +242,96 @@ def equalisation_time_constant(setup: Setup, valves=None):
 _STABILITY_FACTOR = 2.0
 
 
+class _StateLayout:
+    """The integrated state as a tuple of scalars (per load), and the way back to a `VehicleState`.
+
+    Each scalar is one element of one `VehicleState` leaf; under `vmap` it becomes one contiguous (batch,) array,
+    so every RK4 stage sum and every right-hand-side operation is a vector loop over the batch (a flat (batch, n)
+    state would be read and written with a stride of n). States whose derivative is exactly zero are frozen at
+    their initial value and left out of the tuple: the valve openings of the passive strut (its commands equal
+    the initial openings) and accumulator 2 of the one-accumulator topology.
+    """
+
+    def __init__(self, y0: VehicleState, frozen: VehicleState):
+        self.y0 = y0
+        self.dynamic = [(name, i) for name, mask in zip(VehicleState._fields, frozen)
+                        for i in range(int(np.size(mask))) if not np.ravel(mask)[i]]
+        self.slot = {key: j for j, key in enumerate(self.dynamic)}
+        self._y0_flat, self._unravel = jax.flatten_util.ravel_pytree(y0)
+        self._keys = [(name, i) for name, leaf in zip(VehicleState._fields, y0) for i in range(int(np.size(leaf)))]
+
+    def pack(self, y: VehicleState) -> tuple:
+        return tuple(jnp.ravel(getattr(y, name))[i] for name, i in self.dynamic)
+
+    def unpack(self, scalars: tuple) -> VehicleState:
+        # one stack of all elements and `ravel_pytree`'s unravel: measured faster than stacking leaf by leaf (XLA
+        # simplifies the slices of the stack; leaf-wise stacks leave more copies in the JVP)
+        return self._unravel(jnp.stack([scalars[self.slot[key]] if key in self.slot else self._y0_flat[j]
+                                        for j, key in enumerate(self._keys)]))
+
+
+def _frozen_states(y0: VehicleState, strut: Strut, passive: bool) -> VehicleState:
+    frozen = jax.tree_util.tree_map(lambda leaf: np.zeros(leaf.shape, bool), y0)
+    if passive:
+        frozen = frozen._replace(valves=np.ones(y0.valves.shape, bool))
+    if strut.single_accumulator:
+        second = np.zeros(y0.gas_volume.shape, bool)
+        second[..., 1] = True
+        frozen = frozen._replace(gas_volume=second, gas_temperature=second)
+    return frozen
+
+
+def _step_inputs(excitation: Excitation):
+    """The inputs at the start, middle and end of every step, each of shape (N, ...): scanned over as `xs`, so
+    each step reads them once (the scan's slice) instead of indexing the half-step arrays per stage."""
+    n = excitation.n_steps
+
+    def at(samples, offset):
+        return jnp.moveaxis(jax.lax.slice_in_dim(samples, offset, offset + 2 * n - 1, stride=2, axis=-1), -1, 0)
+
+    fields = (excitation.road_height, excitation.road_rate, excitation.lateral_acceleration)
+    return tuple(tuple(at(f, offset) for f in fields) for offset in (0, 1, 2))
+
+
 def _simulate(vehicle, strut, excitation, dt, controller, controller_params, controller_state, outputs):
     setup = make_setup(vehicle, strut)
     y0 = initial_state(setup)
-    n = excitation.n_steps
-    zr = jnp.moveaxis(excitation.road_height, -1, 0)
-    zr_rate = jnp.moveaxis(excitation.road_rate, -1, 0)
-    ay = excitation.lateral_acceleration
+    layout = _StateLayout(y0, _frozen_states(y0, strut, controller is passive_controller))
 
-    def inputs(k):
-        return zr[k], zr_rate[k], ay[k]
+    def rates(dy: VehicleState) -> tuple:
+        return layout.pack(dy)
 
-    # the RK4 stage arithmetic runs on one flat state vector (per load): XLA then fuses the stage sums into a few
-    # passes instead of re-deriving the right-hand side inside every leaf's update
-    y0_flat, unravel = jax.flatten_util.ravel_pytree(y0)
+    def axpy(a, x, y):
+        return tuple(yi + a * xi for xi, yi in zip(x, y))
 
-    def ravel(tree):
-        return jax.flatten_util.ravel_pytree(tree)[0]
-
-    def step(carry, n_index):
-        y_flat, c_state = carry
-        y = unravel(y_flat)
-        k = 2 * n_index
-        f0 = inputs(k)
-        dy1, out = derivatives(setup, y, *f0, y.valves)
+    def step(carry, xs):
+        y_t, c_state = carry
+        n_index, (start, middle, end) = xs
+        y = layout.unpack(y_t)
+        dy1, out = derivatives(setup, y, *start, y.valves)
         roll_rate = y.body_velocity[1] if y.body_velocity.shape[0] > 1 else jnp.zeros(())
         meas = Measurements(time=n_index * dt, vertical_acceleration=dy1.body_velocity[0],
-                            lateral_acceleration=f0[2], roll_rate=roll_rate,
+                            lateral_acceleration=start[2], roll_rate=roll_rate,
                             travel=out["compression"], travel_velocity=out["compression_rate"])
         commands, c_state = controller(meas, c_state, controller_params)
-        dy1 = ravel(dy1._replace(valves=(commands - y.valves) / strut.valve_time_constant))
-        dy2 = ravel(derivatives(setup, unravel(y_flat + 0.5 * dt * dy1), *inputs(k + 1), commands)[0])
-        dy3 = ravel(derivatives(setup, unravel(y_flat + 0.5 * dt * dy2), *inputs(k + 1), commands)[0])
-        dy4 = ravel(derivatives(setup, unravel(y_flat + dt * dy3), *inputs(k + 2), commands)[0])
-        y_next = y_flat + dt * ((dy1 + 2 * dy2 + 2 * dy3 + dy4) / 6)
+        k1 = rates(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
+
+        def rhs(y_stage, inputs):
+            return rates(derivatives(setup, layout.unpack(y_stage), *inputs, commands)[0])
+
+        k2 = rhs(axpy(0.5 * dt, k1, y_t), middle)
+        k3 = rhs(axpy(0.5 * dt, k2, y_t), middle)
+        k4 = rhs(axpy(dt, k3, y_t), end)
+        y_next = tuple(yi + dt * ((a + 2 * b + 2 * c + d) / 6) for yi, a, b, c, d in zip(y_t, k1, k2, k3, k4))
         saved = {name: out[name] for name in outputs} if outputs is not None else out
         saved["commands"] = commands
         return (y_next, c_state), saved
 
-    (y_end, _), history = jax.lax.scan(step, (y0_flat, controller_state), jnp.arange(n))
-    y_end = unravel(y_end)
+    n = excitation.n_steps
+    xs = (jnp.arange(n), _step_inputs(excitation))
+    (y_end, _), history = jax.lax.scan(step, (layout.pack(y0), controller_state), xs)
     history = {k: jnp.moveaxis(v, 0, -1) for k, v in history.items()}
-    return Trajectory(history=history, final_state=y_end, setup=setup)
+    return Trajectory(history=history, final_state=layout.unpack(y_end), setup=setup)
 
 
 class Trajectory(NamedTuple):

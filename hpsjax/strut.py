@@ -256,8 +256,9 @@ def cylinder_pressure(strut: Strut, valves, gas_pressures, displaced_flow):
         # valve 3 closed: branch 1 alone (the same arithmetic as the two-branch form with G_2 = 0)
         if strut.damper_law == "linear":
             g1 = _branch_conductances(strut, valves)[0]
-            pc = (displaced_flow + g1 * p1) / g1
-            return pc, jnp.stack([g1 * (pc - p1), jnp.zeros_like(pc)], axis=-1)
+            # p_c = p_1 + Q/G_1 and Q_1 = Q (written so that no division is left in the right-hand side)
+            pc = p1 + displaced_flow * (1.0 / g1)
+            return pc, jnp.stack([displaced_flow + jnp.zeros_like(pc), jnp.zeros_like(pc)], axis=-1)
         return _orifice_network(strut, valves, p1, p2, displaced_flow)
     g1, g2d, g3 = _branch_conductances(strut, valves)
     if strut.damper_law == "linear":

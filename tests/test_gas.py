@@ -245,3 +245,30 @@ def test_functions_work_under_jit_and_vmap():
     v = jnp.full(7, 5e-3)
     np.testing.assert_allclose(jax.jit(gas.bwr_pressure)(T, v), gas.bwr_pressure(T, v), rtol=1e-14)
     np.testing.assert_allclose(jax.vmap(gas.bwr_cv)(T, v), gas.bwr_cv(T, v), rtol=1e-14)
+
+
+def test_fused_properties_equal_the_separate_closed_forms():
+    """The simulation's one-pass `_bwr_properties` / `_ideal_cv_fast` against the separate closed forms, over the
+    validated envelope (150-600 K, 0.05-400 kg/m^3) and the c_v0 correlation's range (60-2000 K)."""
+    T = jnp.asarray(RNG.uniform(150.0, 600.0, 400))
+    v = 1.0 / jnp.asarray(RNG.uniform(0.05, 400.0, 400))
+    rho = 1.0 / (gas.MOLAR_MASS * v)
+    p, dpdt, cv = gas._bwr_properties(T, 1.0 / T, rho, gas.DEFAULT_BWR)
+    np.testing.assert_allclose(p, gas.bwr_pressure(T, v), rtol=1e-13, atol=0)
+    np.testing.assert_allclose(dpdt, gas.bwr_dpdt(T, v), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(cv, gas.bwr_cv(T, v), rtol=1e-13, atol=0)
+    wide = jnp.linspace(60.0, 2000.0, 500)
+    np.testing.assert_allclose(gas._ideal_cv_fast(wide, 1.0 / wide), gas.ideal_cv(wide), rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("name", gas.GAS_MODELS)
+def test_pressure_and_heating_is_the_energy_equation(name):
+    """`pressure_and_heating` + `heating_rate` (the right-hand side's form) = `pressure` and `temperature_rate`."""
+    model = gas.GasModel(name)
+    m, V, T, dV = 0.05, jnp.asarray([2e-4, 4e-4, 8e-4]), jnp.asarray([280.0, 320.0, 400.0]), -3e-4
+    p, heating = model.pressure_and_heating(m, V, T)
+    np.testing.assert_allclose(p, model.pressure(m, V, T), rtol=1e-13, atol=0)
+    rate = model.heating_rate(T) + heating * dV
+    np.testing.assert_allclose(rate, model.temperature_rate(m, V, T, dV), rtol=1e-12, atol=1e-12)
+    expected_zero = model.is_isothermal
+    assert bool(jnp.all(heating == 0)) == expected_zero

@@ -195,6 +195,50 @@ def test_fft_length_too_short_raises():
         metrics.wk_weighted(np.zeros(16), 1e-3, fft_length=16)
 
 
+def test_default_fft_length_is_the_smallest_fast_length():
+    for n in (1, 7, 100, 2000, 6000, 10_000, 10_241, 30_000):
+        length = metrics._fft_length(n)
+        assert length >= 2 * n
+        odd = length >> (length & -length).bit_length() - 1
+        assert odd in (1, 3, 5)
+        # no smaller 2^k, 3 2^k or 5 2^k reaches 2N
+        assert all(m << k < 2 * n or m << k >= length for m in (1, 3, 5) for k in range(40))
+
+
+def test_default_fft_length_matches_a_longer_transform():
+    """The default DFT length (20,480 for 10,000 samples) and the next power of two give the same RMS: the
+    L-periodic impulse response's wrap-around is far below rounding for a 10 s record."""
+    x = jnp.asarray(np.random.default_rng(5).standard_normal(10_000))
+    short = metrics.rms(metrics.wk_weighted(x, 1e-3))
+    long = metrics.rms(metrics.wk_weighted(x, 1e-3, fft_length=32_768))
+    assert float(short) == pytest.approx(float(long), rel=1e-8)
+
+
+def test_wk_rms_adjoint_jvp_equals_autodiff_of_the_composition():
+    """`wk_weighted_rms`'s custom JVP (the adjoint form) against autodiff of rms(wk_weighted(a, dt)): forward
+    and reverse mode, a batch of tangents, the dt derivative, and second order."""
+    dt = 1e-3
+    rng = np.random.default_rng(4)
+    a = jnp.asarray(rng.standard_normal((3, 700)))
+    tangents = jnp.asarray(rng.standard_normal((2, 3, 700)))
+
+    def plain(x, step):
+        return metrics.rms(metrics.wk_weighted(x, step))
+
+    def jvps(f):
+        return jax.vmap(lambda t: jax.jvp(lambda x: f(x, dt), (a,), (t,))[1])(tangents)
+
+    np.testing.assert_allclose(jvps(metrics.wk_weighted_rms), jvps(plain), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(jax.grad(lambda x: metrics.wk_weighted_rms(x, dt).sum())(a),
+                               jax.grad(lambda x: plain(x, dt).sum())(a), rtol=1e-10, atol=1e-15)
+    np.testing.assert_allclose(jax.grad(lambda s: metrics.wk_weighted_rms(a, s).sum())(dt),
+                               jax.grad(lambda s: plain(a, s).sum())(dt), rtol=1e-12)
+    row = a[0, :50]
+    np.testing.assert_allclose(jax.hessian(lambda c: metrics.wk_weighted_rms(c * row, dt))(1.5),
+                               jax.hessian(lambda c: plain(c * row, dt))(1.5), atol=1e-13)
+    check_grads(lambda x: metrics.wk_weighted_rms(x, dt), (row,), order=2, modes=("fwd", "rev"))
+
+
 def test_tyre_load_metrics():
     static, amplitude = 20e3, 3e3
     force = static + _sine(2.0, 2.0, 1e-3, amplitude)

@@ -51,3 +51,44 @@ def test_sharded_vmap_equals_vmap_and_unpads():
     assert out["sin"].shape == (5,)
     np.testing.assert_array_equal(out["sin"], jax.vmap(jnp.sin)(x))
     np.testing.assert_array_equal(out["sq"], x**2)
+
+
+def _configure_in_child(code: str, xla_flags: str | None) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    if xla_flags is not None:
+        env["XLA_FLAGS"] = xla_flags
+    return subprocess.run([sys.executable, "-c", code], env=dict(env, JAX_PLATFORMS="cpu"), capture_output=True,
+                          text=True, check=False)
+
+
+def test_configure_cpu_sets_devices_and_vector_width_before_jax_starts():
+    code = ("from hpsjax.parallel import configure_cpu\n"
+            "print(configure_cpu(3))\n"
+            "import jax\n"
+            "print(jax.device_count())\n")
+    out = _configure_in_child(code, None)
+    assert out.returncode == 0, out.stderr
+    flags, count = out.stdout.split("\n")[:2]
+    assert "--xla_force_host_platform_device_count=3" in flags and "--xla_cpu_prefer_vector_width=512" in flags
+    assert count == "3"
+
+
+def test_configure_cpu_keeps_the_users_flags():
+    code = "from hpsjax.parallel import configure_cpu\nprint(configure_cpu(3, vector_width=None))\n"
+    out = _configure_in_child(code, "--xla_force_host_platform_device_count=1")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "--xla_force_host_platform_device_count=1"
+
+
+def test_configure_cpu_refuses_after_jax_started():
+    code = ("import jax.numpy as jnp\njnp.zeros(1).block_until_ready()\n"
+            "from hpsjax.parallel import configure_cpu\nconfigure_cpu(2)\n")
+    out = _configure_in_child(code, None)
+    assert out.returncode != 0 and "must run before JAX starts" in out.stderr
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [({"devices": 0}, "devices = 0"),
+                                                 ({"vector_width": 384}, "vector_width = 384")])
+def test_configure_cpu_rejects_bad_values(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        parallel.configure_cpu(**kwargs)

@@ -388,6 +388,28 @@ def test_single_accumulator_topology_equals_valve3_closed():
         np.testing.assert_allclose(m_one[key], m_two[key], rtol=1e-12)
 
 
+@pytest.mark.parametrize("strut", [Strut(bypass_valves_open=(0.3, 0.0), valve3_open=0.7),
+                                   Strut(accumulators=1, damper_law="orifice")], ids=["two", "one-orifice"])
+def test_frozen_states_equal_integrated_ones(strut):
+    """The passive run freezes the valve openings (and accumulator 2 of the one-accumulator strut) instead of
+    integrating them; a controller that returns the same constant commands integrates every state. Same result."""
+    dt, duration = 1e-3, 0.5
+    ex = excitation(dt, duration, lambda t, xp: gaussian(t, 0.03, 0.2, 0.05, xp))
+    constant = strut.valve_commands()
+
+    def hold(measurements, state, commands):
+        return jnp.broadcast_to(commands, measurements.travel.shape + (3,)), state
+
+    passive = sim.simulate(QuarterCar(), strut, ex, dt)
+    held = sim.simulate(QuarterCar(), strut, ex, dt, controller=hold, controller_params=constant)
+    assert float(jnp.max(passive.history["compression"])) > 5e-3
+    for key in ("compression", "gas_pressure", "gas_temperature", "body_acceleration"):
+        np.testing.assert_allclose(passive.history[key], held.history[key], rtol=1e-13, atol=1e-15)
+    for a, b in zip(passive.final_state, held.final_state):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
+    np.testing.assert_array_equal(passive.final_state.valves, jnp.broadcast_to(constant, (1, 3)))
+
+
 @pytest.mark.parametrize("levelling", [False, True])
 def test_levelling_keeps_the_nominal_ride_height(levelling):
     vehicle = QuarterCar(sprung_mass=700.0, nominal_sprung_mass=600.0)
