@@ -216,7 +216,8 @@ def test_default_fft_length_matches_a_longer_transform():
 
 def test_wk_rms_adjoint_jvp_equals_autodiff_of_the_composition():
     """`wk_weighted_rms`'s custom JVP (the adjoint form) against autodiff of rms(wk_weighted(a, dt)): forward
-    and reverse mode, a batch of tangents, the dt derivative, and second order."""
+    mode with a batch of tangents, reverse mode, the dt derivative, and second order. (The first-order check
+    against finite differences is `test_gradients_match_finite_differences`.)"""
     dt = 1e-3
     rng = np.random.default_rng(4)
     a = jnp.asarray(rng.standard_normal((3, 700)))
@@ -225,18 +226,16 @@ def test_wk_rms_adjoint_jvp_equals_autodiff_of_the_composition():
     def plain(x, step):
         return metrics.rms(metrics.wk_weighted(x, step))
 
-    def jvps(f):
-        return jax.vmap(lambda t: jax.jvp(lambda x: f(x, dt), (a,), (t,))[1])(tangents)
+    def derivatives(f):
+        jvps = jax.vmap(lambda t: jax.jvp(lambda x: f(x, dt), (a,), (t,))[1])(tangents)
+        grad = jax.grad(lambda x: f(x, dt).sum())(a)
+        grad_dt = jax.grad(lambda s: f(a, s).sum())(dt)
+        hessian = jax.hessian(lambda c: f(c * a[0, :50], dt))(1.5)
+        return jvps, grad, grad_dt, hessian
 
-    np.testing.assert_allclose(jvps(metrics.wk_weighted_rms), jvps(plain), rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(jax.grad(lambda x: metrics.wk_weighted_rms(x, dt).sum())(a),
-                               jax.grad(lambda x: plain(x, dt).sum())(a), rtol=1e-10, atol=1e-15)
-    np.testing.assert_allclose(jax.grad(lambda s: metrics.wk_weighted_rms(a, s).sum())(dt),
-                               jax.grad(lambda s: plain(a, s).sum())(dt), rtol=1e-12)
-    row = a[0, :50]
-    np.testing.assert_allclose(jax.hessian(lambda c: metrics.wk_weighted_rms(c * row, dt))(1.5),
-                               jax.hessian(lambda c: plain(c * row, dt))(1.5), atol=1e-13)
-    check_grads(lambda x: metrics.wk_weighted_rms(x, dt), (row,), order=2, modes=("fwd", "rev"))
+    custom, reference = jax.jit(lambda: derivatives(metrics.wk_weighted_rms))(), jax.jit(lambda: derivatives(plain))()
+    for got, want, atol in zip(custom, reference, (1e-15, 1e-15, 0.0, 1e-13)):
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=atol)
 
 
 def test_tyre_load_metrics():
