@@ -9,11 +9,12 @@ with the energy equation (`bwr-ee`), the linear damper network, an ISO 8608 clas
 (`hpsjax.metrics.wk_weighted_rms`); the design objective is its batch mean, differentiated with respect to the
 accumulator 1 volume and the damper 1 coefficient.
 
-Timed (wall clock, this machine; run time = median of repeats after a warm-up call, compile time separately):
+Timed (wall clock, this machine; run time = the best of the repeats after a warm-up call, compile time separately;
+the gradient's ratio to the forward run is taken from alternating runs of both in the gradient's child process):
 - hpsjax forward: the batch, `simulate(..., outputs=("body_acceleration",))` vmapped over the masses;
 - hpsjax gradient: forward mode (`jax.jacfwd`, two tangents, as `hpsjax.design.forward_mode_gradient`), and
-  reverse mode (`jax.grad`) with the scan body checkpointed where it fits in memory; the gradient's peak memory
-  is measured in a child process (`resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`);
+  reverse mode (`jax.grad`) through the checkpointed scan body (`simulate(..., checkpoint=True)`); each gradient's
+  peak memory is measured in a child process (`resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`);
 - SciPy: the same model as a plain NumPy right-hand side in `scipy.integrate.solve_ivp` (RK45, max_step = dt), one
   load, the baseline a Python user would write;
 - naive JAX: `experiments/naive_jax.py` (flat state, autodiff thermodynamics, nothing tuned).
@@ -86,6 +87,7 @@ class BenchmarkCase:
 
     steps: int = 10_000
     dt: float = 1e-3  # s
+    checkpoint: bool = False  # rematerialise the scan body in reverse mode (`simulate(..., checkpoint=True)`)
 
     def __post_init__(self):
         self.road = iso8608_profile("C", SPEED * self.steps * self.dt + 5.0, seed=ROAD_SEED)
@@ -108,7 +110,7 @@ class BenchmarkCase:
         """Wk-weighted RMS sprung acceleration of one load, m/s^2 (hpsjax)."""
         vehicle = QuarterCar(sprung_mass=sprung_mass, nominal_sprung_mass=NOMINAL_SPRUNG_MASS)
         trajectory = simulate(vehicle, self.strut_for(design), self.excitation, self.dt,
-                              outputs=("body_acceleration",))
+                              outputs=("body_acceleration",), checkpoint=self.checkpoint)
         return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], self.dt)
 
     def batch_objective(self, design, sprung_masses):
@@ -123,17 +125,24 @@ class BenchmarkCase:
 
 
 def compile_and_time(fn, *args, repeats: int = 3):
-    """(compile s, median run s, result, compiled) of jit(fn)(*args); one warm-up call before the repeats."""
+    """(compile s, best run s, result, compiled) of jit(fn)(*args); one warm-up call before the repeats.
+
+    The best of the repeats is reported: on a shared host the other runs measure the neighbours too.
+    """
     start = time.perf_counter()
     compiled = jax.jit(fn).lower(*args).compile()
     compile_s = time.perf_counter() - start
     result = jax.block_until_ready(compiled(*args))
+    return compile_s, min(time_runs(compiled, *args, repeats=repeats)), result, compiled
+
+
+def time_runs(compiled, *args, repeats: int) -> list[float]:
     runs = []
     for _ in range(repeats):
         start = time.perf_counter()
         jax.block_until_ready(compiled(*args))
         runs.append(time.perf_counter() - start)
-    return compile_s, statistics.median(runs), result, compiled
+    return runs
 
 
 def _axpy(a, x, y):
@@ -291,16 +300,28 @@ def scipy_body_acceleration(road, sprung_mass: float, steps: int, dt: float, des
 
 
 def _child_gradient(mode: str, batch: int, steps: int, repeats: int) -> dict:
-    """Run in the child: compile the gradient, time it (median of repeats after a warm-up), report VmHWM."""
+    """Run in the child: compile the gradient and run it once (its peak memory, VmHWM, is read then), then time
+    it alternately with the forward objective, so that the ratio of the two is taken under the same conditions."""
     case = BenchmarkCase(steps=steps)
     masses = sharded(jnp.asarray(case.sprung_masses(batch)))
     baseline = _vm_hwm()
-    compile_s, run_s, gradient, compiled = compile_and_time(gradient_function(case, mode), case.design, masses,
-                                                            repeats=repeats)
+    start = time.perf_counter()
+    compiled = jax.jit(gradient_function(case, mode)).lower(case.design, masses).compile()
+    compile_s = time.perf_counter() - start
+    gradient = jax.block_until_ready(compiled(case.design, masses))
+    peak = _vm_hwm()
     analysis = compiled.memory_analysis()
     temp = getattr(analysis, "temp_size_in_bytes", None) if analysis is not None else None
-    return {"compile_s": compile_s, "run_s": run_s, "gradient": [float(g) for g in gradient],
-            "peak_rss_bytes": _vm_hwm(), "rss_before_bytes": baseline, "xla_temp_bytes": temp}
+    forward = jax.jit(case.batch_objective).lower(case.design, masses).compile()
+    jax.block_until_ready(forward(case.design, masses))
+    gradient_runs, forward_runs = [], []
+    for _ in range(repeats):
+        gradient_runs += time_runs(compiled, case.design, masses, repeats=1)
+        forward_runs += time_runs(forward, case.design, masses, repeats=1)
+    return {"compile_s": compile_s, "run_s": min(gradient_runs), "forward_run_s": min(forward_runs),
+            "gradient_runs_s": gradient_runs, "forward_runs_s": forward_runs,
+            "gradient": [float(g) for g in gradient], "peak_rss_bytes": peak, "rss_before_bytes": baseline,
+            "xla_temp_bytes": temp}
 
 
 def _vm_hwm() -> int:
@@ -329,16 +350,17 @@ def gradient_function(case: BenchmarkCase, mode: str):
     if mode == "forward":
         return jax.jacfwd(case.mean_objective)
     if mode == "reverse":
-        return jax.grad(case.mean_objective)
+        return jax.grad(dataclasses.replace(case, checkpoint=True).mean_objective)
     raise ValueError(f"gradient mode = {mode!r} is not one of 'forward', 'reverse'")
 
 
 # ---------------------------------------------------------------------------------------------------------------
 
 
-def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int = 1, reverse_batch: int = 16,
+def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int = 1, reverse_batch: int | None = None,
                   progress=print) -> dict:
     case = BenchmarkCase(steps=steps)
+    reverse_batch = batch if reverse_batch is None else reverse_batch
     one_device = jax.device_put(jnp.asarray(case.sprung_masses(batch)), jax.devices()[0])
     masses = sharded(one_device)
     out = {"batch": batch, "steps": steps, "dt": case.dt, "device_count": jax.device_count(),
@@ -358,25 +380,33 @@ def run_benchmark(batch: int, steps: int, *, repeats: int = 3, scipy_loads: int 
     child = measure_in_child("forward", batch, steps, repeats)
     if "error" in child:
         raise RuntimeError(f"forward-mode gradient failed: {child['error']}")
+    # the ratio from the child's alternating runs (same process, same minutes); the parent's forward time is
+    # reported beside it
     out.update(grad_compile_s=child["compile_s"], grad_run_s=child["run_s"],
-               grad_over_forward=child["run_s"] / run_s, grad_peak_memory_bytes=child["peak_rss_bytes"],
+               grad_over_forward=child["run_s"] / child["forward_run_s"],
+               grad_forward_run_s_same_process=child["forward_run_s"],
+               grad_runs_s=child["gradient_runs_s"], grad_forward_runs_s=child["forward_runs_s"],
+               grad_peak_memory_bytes=child["peak_rss_bytes"],
                gradient=child["gradient"], grad_mode="forward (jacfwd, 2 tangents)",
                grad_memory_detail={k: child[k] for k in ("rss_before_bytes", "xla_temp_bytes",
                                                           "ru_maxrss_children_bytes")})
 
     if reverse_batch:
-        # the library's scan is not checkpointed: reverse mode keeps every step's residuals, so it is measured on
-        # a smaller batch (memory grows linearly with the batch)
-        progress(f"hpsjax gradient (reverse mode, {reverse_batch} loads, in a child process) ...")
+        # reverse mode through the checkpointed scan body (`simulate(..., checkpoint=True)`): one state per step is
+        # stored and each step is recomputed backwards, so the memory fits the whole batch
+        progress(f"hpsjax gradient (reverse mode, checkpointed, {reverse_batch} loads, in a child process) ...")
         child = measure_in_child("reverse", reverse_batch, steps, 1)
         if "error" in child:
             out["reverse_grad_error"] = child["error"]
         else:
-            out.update(reverse_grad_batch=reverse_batch, reverse_grad_compile_s=child["compile_s"],
+            out.update(reverse_grad_mode="reverse (jax.grad, jax.checkpoint on the scan body)",
+                       reverse_grad_batch=reverse_batch, reverse_grad_compile_s=child["compile_s"],
                        reverse_grad_run_s=child["run_s"], reverse_grad_peak_memory_bytes=child["peak_rss_bytes"],
                        reverse_grad_rss_before_bytes=child["rss_before_bytes"],
-                       reverse_grad_xla_temp_bytes=child["xla_temp_bytes"],
-                       reverse_gradient_of_subbatch=child["gradient"])
+                       reverse_grad_xla_temp_bytes=child["xla_temp_bytes"], reverse_gradient=child["gradient"])
+            if reverse_batch == batch:
+                out["reverse_vs_forward_gradient_relative_difference"] = max(
+                    abs(r / f - 1) for r, f in zip(child["gradient"], out["gradient"]))
 
     progress("naive JAX ...")
     naive = jax.jit(lambda m: naive_jax.batch_objective(m, case.road_height[0], case.road_rate[0], case.dt))
@@ -442,9 +472,10 @@ def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--batch", type=int, default=None, help="number of loads (default 1024; 8 with --quick)")
     p.add_argument("--steps", type=int, default=None, help="RK4 steps of 1 ms (default 10000; 300 with --quick)")
-    p.add_argument("--repeats", type=int, default=3, help="timed repeats after the warm-up (median; default 3)")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats after the warm-up (best; default 5)")
     p.add_argument("--reverse-batch", type=int, default=None,
-                   help="loads for the reverse-mode gradient (default 16; 0 skips it, the default with --quick)")
+                   help="loads for the checkpointed reverse-mode gradient (default: the batch; 0 skips it, the "
+                        "default with --quick)")
     p.add_argument("--devices", type=int, default=None,
                    help="XLA host devices for the library's batch (default: one per core; read before JAX starts)")
     p.add_argument("--vector-width", type=int, default=512, choices=(0, 128, 256, 512),
@@ -462,7 +493,7 @@ def main(argv=None) -> int:
     _common.check_outputs(args)
     progress = functools.partial(print, file=sys.stderr, flush=True)
     results = run_benchmark(batch, steps, repeats=1 if args.quick else args.repeats,
-                            reverse_batch=((0 if args.quick else 16) if args.reverse_batch is None
+                            reverse_batch=((0 if args.quick else None) if args.reverse_batch is None
                                            else args.reverse_batch),
                             progress=progress)
     if args.plot is not None:

@@ -293,7 +293,8 @@ def _step_inputs(excitation: Excitation):
     return tuple(tuple(at(f, offset) for f in fields) for offset in (0, 1, 2))
 
 
-def _simulate(vehicle, strut, excitation, dt, controller, controller_params, controller_state, outputs):
+def _simulate(vehicle, strut, excitation, dt, controller, controller_params, controller_state, outputs,
+              checkpoint=False):
     setup = make_setup(vehicle, strut)
     y0 = initial_state(setup)
     layout = _StateLayout(y0, _frozen_states(y0, strut, controller is passive_controller))
@@ -329,7 +330,10 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
 
     n = excitation.n_steps
     xs = (jnp.arange(n), _step_inputs(excitation))
-    (y_end, _), history = jax.lax.scan(step, (layout.pack(y0), controller_state), xs)
+    # reverse mode through a checkpointed body stores one carry (a few scalars per load) per step and recomputes
+    # the step in the backward pass, instead of keeping every intermediate of every step
+    body = jax.checkpoint(step) if checkpoint else step
+    (y_end, _), history = jax.lax.scan(body, (layout.pack(y0), controller_state), xs)
     history = {k: jnp.moveaxis(v, 0, -1) for k, v in history.items()}
     return Trajectory(history=history, final_state=layout.unpack(y_end), setup=setup)
 
@@ -347,12 +351,13 @@ class Trajectory(NamedTuple):
     setup: Setup
 
 
-_simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs"))
+_simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs", "checkpoint"))
 
 
 def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, *,
              controller: Controller | None = None, controller_params: Any = None,
-             controller_state: Any = None, outputs: tuple[str, ...] | None = None) -> Trajectory:
+             controller_state: Any = None, outputs: tuple[str, ...] | None = None,
+             checkpoint: bool = False) -> Trajectory:
     """Simulate from static equilibrium with fixed-step RK4 (jit-compiled, vmap- and grad-able).
 
     Args:
@@ -366,6 +371,9 @@ def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, 
         controller_params, controller_state: its parameters and initial state (pytrees).
         outputs: names of the outputs to keep (static); `None` keeps all. The valve commands (`commands`,
             shape (W, 3, N)) are always kept.
+        checkpoint: rematerialise each step in reverse-mode differentiation (`jax.checkpoint` on the scan body;
+            static): `jax.grad` then stores one state per step instead of every intermediate, at the cost of
+            recomputing the step. Values and derivatives are unchanged; forward mode does not need it.
 
     Parameters are validated when they are concrete (before compilation); inside an outer `jit` or `vmap` they are
     not, and the caller is responsible for physical values.
@@ -391,7 +399,7 @@ def simulate(vehicle: Vehicle, strut: Strut, excitation: Excitation, dt: float, 
                 f"of {tau:.3g} s, and RK4 is unstable beyond about 2.8 times that. Reduce dt, or raise "
                 f"valve3_coefficient or the damper/bypass coefficients")
     return _simulate_jit(vehicle, strut, excitation, dt, controller, controller_params, controller_state,
-                         None if outputs is None else tuple(outputs))
+                         None if outputs is None else tuple(outputs), checkpoint=bool(checkpoint))
 
 
 def summary_metrics(trajectory: Trajectory, dt: float, *, window: tuple[float, float] | None = None) -> dict:

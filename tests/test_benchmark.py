@@ -35,7 +35,10 @@ def test_schema(quick):
         assert quick[key] > 0, key
     assert quick["jax_steps_per_s"] == pytest.approx(4 * 200 / quick["jax_batch_run_s"])
     assert quick["speedup_per_sim"] == pytest.approx(quick["scipy_s_per_sim"] / (quick["jax_batch_run_s"] / 4))
-    assert quick["grad_over_forward"] == pytest.approx(quick["grad_run_s"] / quick["jax_batch_run_s"])
+    # the ratio comes from alternating gradient and forward runs in the gradient's child process
+    assert quick["grad_over_forward"] == pytest.approx(quick["grad_run_s"] / quick["grad_forward_run_s_same_process"])
+    assert quick["grad_run_s"] == min(quick["grad_runs_s"])
+    assert quick["grad_forward_run_s_same_process"] == min(quick["grad_forward_runs_s"])
     assert quick["flops_per_step"] > 1000 and 0 < quick["fraction_of_peak"] < 1
     assert isinstance(quick["cpu"], str) and quick["cpu"]
 

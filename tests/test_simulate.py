@@ -313,6 +313,25 @@ def test_metric_gradients_match_finite_differences():
     assert np.max(relative) < 1e-5, dict(zip(PARAMETER_NAMES, relative.max(axis=0)))
 
 
+def test_checkpointed_reverse_mode_equals_plain_reverse_and_forward_mode():
+    """`simulate(..., checkpoint=True)` rematerialises the scan body: the same values and the same gradient."""
+
+    def objective(p, checkpoint):
+        tr = sim.simulate(QuarterCar(), gradient_strut(p), GRADIENT_ROAD, GRADIENT_DT, checkpoint=checkpoint,
+                          outputs=("body_acceleration", "compression"))
+        return metrics.wk_weighted_rms(tr.history["body_acceleration"][0], GRADIENT_DT) \
+            + 10.0 * metrics.rms(tr.history["compression"][0])
+
+    p = jnp.asarray(P0)
+    plain = jax.jit(jax.value_and_grad(lambda q: objective(q, False)))(p)
+    remat = jax.jit(jax.value_and_grad(lambda q: objective(q, True)))(p)
+    forward = jax.jit(jax.jacfwd(lambda q: objective(q, False)))(p)
+    assert float(remat[0]) == float(plain[0])
+    np.testing.assert_allclose(remat[1], plain[1], rtol=1e-12, atol=0)
+    np.testing.assert_allclose(remat[1], forward, rtol=1e-9, atol=0)
+    assert np.all(np.abs(np.asarray(forward)) > 0)
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Transformations
 
