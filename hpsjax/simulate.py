@@ -253,7 +253,6 @@ class _StateLayout:
     """
 
     def __init__(self, y0: VehicleState, frozen: VehicleState):
-        self.y0 = y0
         self.dynamic = [(name, i) for name, mask in zip(VehicleState._fields, frozen)
                         for i in range(int(np.size(mask))) if not np.ravel(mask)[i]]
         self.slot = {key: j for j, key in enumerate(self.dynamic)}
@@ -299,9 +298,6 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
     y0 = initial_state(setup)
     layout = _StateLayout(y0, _frozen_states(y0, strut, controller is passive_controller))
 
-    def rates(dy: VehicleState) -> tuple:
-        return layout.pack(dy)
-
     def axpy(a, x, y):
         return tuple(yi + a * xi for xi, yi in zip(x, y))
 
@@ -315,10 +311,10 @@ def _simulate(vehicle, strut, excitation, dt, controller, controller_params, con
                             lateral_acceleration=start[2], roll_rate=roll_rate,
                             travel=out["compression"], travel_velocity=out["compression_rate"])
         commands, c_state = controller(meas, c_state, controller_params)
-        k1 = rates(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
+        k1 = layout.pack(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
 
         def rhs(y_stage, inputs):
-            return rates(derivatives(setup, layout.unpack(y_stage), *inputs, commands)[0])
+            return layout.pack(derivatives(setup, layout.unpack(y_stage), *inputs, commands)[0])
 
         k2 = rhs(axpy(0.5 * dt, k1, y_t), middle)
         k3 = rhs(axpy(0.5 * dt, k2, y_t), middle)
