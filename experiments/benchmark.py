@@ -152,8 +152,9 @@ def _axpy(a, x, y):
 def rk4_step_cost(case: BenchmarkCase, batch: int) -> dict:
     """XLA's count of the floating-point work of one RK4 step of the batch (4 right-hand sides), per load.
 
-    The step is written on the state pytree; the library runs the same arithmetic on a flat state vector, which
-    changes XLA's fusion, not the number of floating-point operations.
+    The step is written on the state pytree; the library's scan runs the same arithmetic on a tuple of per-load
+    scalars (with the constant states left out), which changes XLA's fusion and memory layout; the count here
+    includes the stage sums of the constant states.
     """
     strut = case.strut
 

@@ -225,7 +225,7 @@ def _bwr_cv_residual(T, v, k: BWRConstants):
 
 
 def _ideal_cv_fast(T, inv_T):
-    """c_v0(T) of `ideal_cv_unchecked` with one exponential and one division (Horner form), J/(kg K).
+    """c_v0(T) of Jacobsen & Stewart (`ideal_cv`) with one exponential and one division (Horner form), J/(kg K).
 
     The Einstein term u^2 e^u/(e^u - 1)^2 is written w u^2/(1 - w)^2 with w = e^(-u): no overflow, and no
     cancellation in 1 - w for u = n9/T >= 1.7 (T <= 2000 K, the correlation's range).
@@ -241,7 +241,7 @@ def _ideal_cv_fast(T, inv_T):
 def _bwr_properties(T, inv_T, rho, k: BWRConstants):
     """P (Pa), (dP/dT)_v (Pa/K) and c_v (J/(kg K)) of BWR nitrogen in one pass, from T, 1/T and the molar density
     rho (kmol/m^3): the simulation's hot path. The same closed forms as `_bwr_pressure`, `_bwr_dpdt`,
-    `ideal_cv_unchecked` + `_bwr_cv_residual`, sharing the powers of rho and 1/T and exp(-gamma rho^2), so that
+    `_ideal_cv_fast` + `_bwr_cv_residual`, sharing the powers of rho and 1/T and exp(-gamma rho^2), so that
     one right-hand side costs two exponentials and two divisions (equal to the separate forms to rounding:
     tests/test_gas.py)."""
     _, ru = _molar(k)
@@ -412,21 +412,9 @@ class GasModel:
         return GAS_CONSTANT * T / v
 
     def temperature_rate(self, mass, volume, temperature, volume_rate):
-        """dT/dt of the gas, K/s, for a volume rate dV/dt (m^3/s)."""
-        if self.is_isothermal:
-            return jnp.zeros_like(jnp.asarray(volume_rate * temperature))
-        if self.name == "ideal-adiabatic":
-            return -(self.exponent() - 1.0) * temperature * volume_rate / volume
-        v = volume / mass
-        v_rate = volume_rate / mass
-        if self.is_real_gas:
-            cv = ideal_cv_unchecked(temperature) + _bwr_cv_residual(temperature, v, self.constants)
-            dpdt = _bwr_dpdt(temperature, v, self.constants)
-        else:
-            cv = ideal_cv_unchecked(temperature)
-            dpdt = GAS_CONSTANT / v
-        heat = (self.ambient_temperature - temperature) / self.thermal_time_constant
-        return heat - temperature / cv * dpdt * v_rate
+        """dT/dt of the gas, K/s, for a volume rate dV/dt (m^3/s): (T_a - T)/tau - T (dP/dT)_v/(m c_v) dV/dt for
+        the `-ee` models, -(n - 1) T/V dV/dt for `ideal-adiabatic`, 0 for the isothermal ones."""
+        return self.heating_rate(temperature) + self.pressure_and_heating(mass, volume, temperature)[1] * volume_rate
 
     def pressure_and_heating(self, mass, volume, temperature):
         """The gas pressure P (Pa) and the adiabatic heating coefficient h (K/m^3) in one pass, for the
@@ -437,11 +425,10 @@ class GasModel:
         """
         if self.is_isothermal:
             return self.pressure(mass, volume, temperature), jnp.zeros_like(jnp.asarray(volume * temperature))
+        inv_volume = 1.0 / volume
         if self.name == "ideal-adiabatic":
-            inv_volume = 1.0 / volume
             return (GAS_CONSTANT * temperature * mass * inv_volume,
                     -(self.exponent() - 1.0) * temperature * inv_volume)
-        inv_volume = 1.0 / volume
         inv_T = 1.0 / temperature
         if self.is_real_gas:
             rho = mass * inv_volume * (1.0 / MOLAR_MASS)
@@ -510,11 +497,8 @@ class GasModel:
 
 def ideal_cv_unchecked(T):
     """`ideal_cv` without input validation, for use inside traced code."""
-    n1, n2, n3, n4, n5, n6, n7, n8, n9 = _CP0
-    u = n9 / T
-    einstein = u**2 * jnp.exp(u) / jnp.expm1(u) ** 2
-    cp0 = n1 / T**3 + n2 / T**2 + n3 / T + n4 + n5 * T + n6 * T**2 + n7 * T**3 + n8 * einstein
-    return GAS_CONSTANT * (cp0 - 1.0)
+    T = jnp.asarray(T)
+    return _ideal_cv_fast(T, 1.0 / T)
 
 
 def gas_model(name: str, **parameters) -> GasModel:

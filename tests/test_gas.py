@@ -257,18 +257,33 @@ def test_fused_properties_equal_the_separate_closed_forms():
     np.testing.assert_allclose(p, gas.bwr_pressure(T, v), rtol=1e-13, atol=0)
     np.testing.assert_allclose(dpdt, gas.bwr_dpdt(T, v), rtol=1e-12, atol=0)
     np.testing.assert_allclose(cv, gas.bwr_cv(T, v), rtol=1e-13, atol=0)
-    wide = jnp.linspace(60.0, 2000.0, 500)
-    np.testing.assert_allclose(gas._ideal_cv_fast(wide, 1.0 / wide), gas.ideal_cv(wide), rtol=1e-13, atol=0)
+    # c_v0 against the Jacobsen & Stewart (1973) correlation written out as published (e^u/(e^u - 1)^2 form)
+    wide = np.linspace(60.0, 2000.0, 500)
+    n1, n2, n3, n4, n5, n6, n7, n8, n9 = gas._CP0
+    u = n9 / wide
+    cp0 = (n1 / wide**3 + n2 / wide**2 + n3 / wide + n4 + n5 * wide + n6 * wide**2 + n7 * wide**3
+           + n8 * u**2 * np.exp(u) / np.expm1(u) ** 2)
+    np.testing.assert_allclose(gas.ideal_cv(jnp.asarray(wide)), gas.GAS_CONSTANT * (cp0 - 1.0), rtol=1e-13, atol=0)
 
 
 @pytest.mark.parametrize("name", gas.GAS_MODELS)
 def test_pressure_and_heating_is_the_energy_equation(name):
-    """`pressure_and_heating` + `heating_rate` (the right-hand side's form) = `pressure` and `temperature_rate`."""
+    """`pressure_and_heating` + `heating_rate` (the right-hand side's form, which `temperature_rate` also uses)
+    against `pressure` and the energy equation written out with the separate public closed forms."""
     model = gas.GasModel(name)
     m, V, T, dV = 0.05, jnp.asarray([2e-4, 4e-4, 8e-4]), jnp.asarray([280.0, 320.0, 400.0]), -3e-4
     p, heating = model.pressure_and_heating(m, V, T)
     np.testing.assert_allclose(p, model.pressure(m, V, T), rtol=1e-13, atol=0)
-    rate = model.heating_rate(T) + heating * dV
-    np.testing.assert_allclose(rate, model.temperature_rate(m, V, T, dV), rtol=1e-12, atol=1e-12)
+    v = V / m
+    if model.is_isothermal:
+        expected = jnp.zeros_like(V)
+    elif name == "ideal-adiabatic":
+        expected = -(model.exponent() - 1.0) * T * dV / V
+    else:
+        cv, dpdt = ((gas.bwr_cv(T, v), gas.bwr_dpdt(T, v)) if model.is_real_gas
+                    else (gas.ideal_cv(T), gas.GAS_CONSTANT / v))
+        expected = (model.ambient_temperature - T) / model.thermal_time_constant - T / cv * dpdt * dV / m
+    np.testing.assert_allclose(model.heating_rate(T) + heating * dV, expected, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(model.temperature_rate(m, V, T, dV), expected, rtol=1e-12, atol=1e-12)
     expected_zero = model.is_isothermal
     assert bool(jnp.all(heating == 0)) == expected_zero
