@@ -129,80 +129,96 @@ def test_decoupling_into_quarter_cars(gas):
 # ---------------------------------------------------------------------------------------------------------------
 # Steady cornering at small lateral acceleration
 
+#: Horizon of the steady-cornering runs: 8 s at 1 ms. On the soft 32 mm isothermal strut the slowest mode of this
+#: vehicle (roll with lateral velocity, eigenvalue -1.83 +- 1.04j 1/s, tau 0.55 s) still holds 0.2 % of the
+#: yaw rate's step after 4 s, and the understeer gradient, the small difference delta - L r/U (8 % of delta),
+#: magnifies it about 12 times: 2.8 % above the bicycle model at 4 s, 0.1 % at 5 s, -0.12 % from 6 s on.
+STEADY_STEPS = 8000
 
-def test_steady_state_roll_gradient_against_closed_form():
-    """Constant small steer at constant speed: the roll angle per lateral acceleration against
-    dphi/da_y = [m_s h' + sum_j K_s,j h_rc,j m_j/(K_s,j + K_t,j)] / (K_eff - m_s g h'),
+
+def steady_values(history, *names):
+    """The mean over the last 0.3 s of each named output, after checking that it has settled: the mean over the
+    0.3 s one second earlier agrees to 1e-4 of the output's magnitude (a transient left over fails here, not as
+    a gap to the closed form)."""
+    values = []
+    for name in names:
+        signal = np.asarray(history[name])
+        last = np.mean(signal[..., -300:], axis=-1)
+        earlier = np.mean(signal[..., -1300:-1000], axis=-1)
+        scale = np.max(np.abs(last))
+        assert np.all(np.abs(last - earlier) <= 1e-4 * scale), (name, last, earlier)
+        values.append(last if last.ndim else float(last))
+    return values
+
+
+def roll_gradient_closed_form(vehicle, strut, setup):
+    """dphi/da_y = [m_s h' + sum_j K_s,j h_rc,j m_j/(K_s,j + K_t,j)] / (K_eff - m_s g h'),
     K_eff = sum_j K_s,j K_t,j/(K_s,j + K_t,j), with K_s = k_s s^2/2 (strut roll stiffness, k_s = p_s A^2/V_s for
-    the isothermal gas), K_t = k_t t^2/2, m_j = m_s b/L, m_s a/L the axles' sprung shares."""
-    vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
-    strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0))
-    speed, steer = 15.0, 0.004
-    n = 4000
-    ex = fv.road_excitation(vehicle, DT, n, speed, steering=lambda t: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2))))
-    tr = sim.simulate(vehicle, strut, ex, DT, outputs=("body_position", "lateral_acceleration", "yaw_rate"))
-    tail = slice(-300, None)
-    roll = float(np.mean(tr.history["body_position"][1][tail]))
-    ay = float(np.mean(tr.history["lateral_acceleration"][tail]))
-    assert 0.2 < ay < 1.0
-    setup = tr.setup
+    the isothermal gas), K_t = k_t t^2/2, m_j = m_s b/L, m_s a/L the axles' sprung shares, rad/(m/s^2)."""
     p_s = np.asarray(setup.charge.static_pressure)
     volume = np.asarray(jnp.sum(setup.charge.static_volumes, axis=-1))
     k_s = p_s * strut.piston_area**2 / volume
     s, t = np.asarray(vehicle.strut_spacing), np.asarray(vehicle.track_width)
     k_strut = k_s[[0, 2]] * s**2 / 2
-    k_tyre = np.array([420e3, 380e3]) * t**2 / 2
+    k_tyre = np.asarray(vehicle.tyre_stiffness) * t**2 / 2
     a, b = CG_FRONT, WHEELBASE - CG_FRONT
     h_rc = np.asarray(vehicle.roll_centre_height)
     h_axis = vehicle.cg_height - (b * h_rc[0] + a * h_rc[1]) / WHEELBASE
     shares = MASS * np.array([b, a]) / WHEELBASE
     k_eff = np.sum(k_strut * k_tyre / (k_strut + k_tyre))
-    gradient = (MASS * h_axis + np.sum(k_strut * h_rc * shares / (k_strut + k_tyre))) / (
-        k_eff - MASS * GRAVITY * h_axis
-    )
-    print(f"roll gradient {roll / ay:.6g} rad/(m/s^2), closed form {gradient:.6g}: {roll / ay / gradient - 1:.2e}")
-    assert abs(roll / ay / gradient - 1.0) < 0.02, (roll / ay, gradient)
+    return (MASS * h_axis + np.sum(k_strut * h_rc * shares / (k_strut + k_tyre))) / (k_eff - MASS * GRAVITY * h_axis)
 
 
 @pytest.mark.parametrize(
     "piston_area",
     [
-        1.9635e-3,  # the 50 mm strut the check was written with (3.1 MPa static): 0.16 % measured
-        pytest.param(
-            None,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="open (issue 14): with the 32 mm default strut (7.4 MPa, softer in roll) the measured "
-                "understeer gradient is 2.8 % above the linear bicycle model; not yet explained",
-            ),
-        ),
+        1.9635e-3,  # a 50 mm strut (3.4 MPa static front): understeer -0.02 %, roll -4e-7 measured
+        None,  # the 32 mm default (8.2 MPa static front, 2.4 times softer in roll): -0.12 %, -1e-4 measured
     ],
 )
-def test_steady_state_understeer_gradient_against_bicycle_model(piston_area):
-    """Two small constant steers at 15 m/s: K = d(delta - L r/U)/d a_y against the linear bicycle model
-    K = m_f/C_f - m_r/C_r, with the axles' masses m_f = m_s b/L + 2 m_u,f (m_r alike) and C the Magic Formula's
-    cornering stiffness at the static wheel loads (two tyres per axle)."""
+def test_steady_state_cornering_against_bicycle_model_and_roll_closed_form(piston_area):
+    """Two small constant steers at 15 m/s, run to steady state (`STEADY_STEPS`).
+
+    Understeer gradient K = d(delta - L r/U)/d a_y against the linear bicycle model K = m_f/C_f - m_r/C_r, with
+    the axles' masses m_f = m_s b/L + 2 m_u,f (m_r alike) and C the Magic Formula's cornering stiffness at the
+    static wheel loads (two tyres per axle); each axle's slip angle per lateral acceleration against m_f/C_f and
+    m_r/C_r as well (K is their small difference). What is left (-0.12 % in K, +0.41 % and +0.45 % in the axles'
+    slip on the 32 mm strut) is the load transfer's effect on the Magic Formula's cornering stiffness,
+    C(F_z + dF) + C(F_z - dF) < 2 C(F_z), which the linear model omits: second order in a_y, about -0.2 % of the
+    axle's stiffness at 0.3 m/s^2 here.
+
+    Roll gradient against `roll_gradient_closed_form`, the linear (a_y -> 0) limit: phi/a_y = g (1 + c a_y^2)
+    from the two runs extrapolated to a_y = 0 (Richardson). The cubic term is the gas springs' own: at 0.06 rad
+    (the 32 mm strut at 0.3 m/s^2) the struts travel +-37 mm, A x/V = 7 %, and the pair's roll stiffness is
+    (A x/V)^2 = 0.55 % softer than the linear one (the body rises to keep the sum of the forces), which this
+    vehicle's roll stiffness margin (K_eff/(K_eff - m_s g h') = 2.7) turns into +1.4 % in phi/a_y at that a_y."""
     vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
     strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0))
     if piston_area is not None:
         strut = strut.replace(piston_area=piston_area)
-    speed, n = 15.0, 4000
+    speed = 15.0
     points = []
     for steer in (0.002, 0.004):
         ex = fv.road_excitation(
-            vehicle, DT, n, speed, steering=lambda t, steer=steer: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2)))
+            vehicle,
+            DT,
+            STEADY_STEPS,
+            speed,
+            steering=lambda t, steer=steer: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2))),
         )
-        h = sim.simulate(
+        tr = sim.simulate(
             vehicle,
             strut,
             ex,
             DT,
-            outputs=("body_position", "lateral_acceleration", "yaw_rate"),
-        ).history
-        tail = slice(-300, None)
-        ay, r = float(np.mean(h["lateral_acceleration"][tail])), float(np.mean(h["yaw_rate"][tail]))
-        points.append((steer - WHEELBASE * r / speed, ay))
-    measured = (points[1][0] - points[0][0]) / (points[1][1] - points[0][1])
+            outputs=("body_position", "lateral_acceleration", "yaw_rate", "slip_angle"),
+        )
+        body, ay, r, slip = steady_values(tr.history, "body_position", "lateral_acceleration", "yaw_rate", "slip_angle")
+        points.append((steer - WHEELBASE * r / speed, ay, np.array([slip[:2].mean(), slip[2:].mean()]), body[1]))
+    assert 0.1 < points[0][1] < points[1][1] < 1.0
+    (d1, a1, s1, roll1), (d2, a2, s2, roll2) = points
+    measured = (d2 - d1) / (a2 - a1)
+    slip_gradient = (s2 - s1) / (a2 - a1)
     a, b = CG_FRONT, WHEELBASE - CG_FRONT
     m_u = np.array([90.0, 85.0])
     axle_mass = MASS * np.array([b, a]) / WHEELBASE + 2 * m_u
@@ -210,10 +226,20 @@ def test_steady_state_understeer_gradient_against_bicycle_model(piston_area):
     stiffness = 2 * np.asarray(vehicle.tyre.cornering_stiffness(jnp.asarray(wheel_load)))
     expected = axle_mass[0] / stiffness[0] - axle_mass[1] / stiffness[1]
     print(
-        f"understeer gradient {measured:.6g} rad/(m/s^2), bicycle model {expected:.6g}: {measured / expected - 1:.2e}"
+        f"understeer gradient {measured:.6g} rad/(m/s^2), bicycle model {expected:.6g}: {measured / expected - 1:.2e};"
+        f" axle slip gradients {slip_gradient / (axle_mass / stiffness) - 1}"
     )
     assert expected > 0.0
     assert abs(measured / expected - 1.0) < 0.02, (measured, expected)
+    np.testing.assert_allclose(slip_gradient, axle_mass / stiffness, rtol=0.02)
+
+    roll_gradient = (a2**2 * roll1 / a1 - a1**2 * roll2 / a2) / (a2**2 - a1**2)
+    closed_form = roll_gradient_closed_form(vehicle, strut, tr.setup)
+    print(
+        f"roll gradient {roll_gradient:.6g} rad/(m/s^2) (at a_y {a1:.3f}: {roll1 / a1:.6g}, at {a2:.3f}: "
+        f"{roll2 / a2:.6g}), closed form {closed_form:.6g}: {roll_gradient / closed_form - 1:.2e}"
+    )
+    assert abs(roll_gradient / closed_form - 1.0) < 0.02, (roll_gradient, closed_form)
 
 
 # ---------------------------------------------------------------------------------------------------------------
