@@ -62,7 +62,7 @@ import numpy as np
 from hpsjax._checks import check_positive, check_range, is_concrete
 from hpsjax.strut import Charge, Strut, charge, cylinder_pressure, end_stop_energy, end_stop_force
 from hpsjax.tyre import MagicFormulaTyre, default_tyre, slip_angle_rate
-from hpsjax.vehicle import GRAVITY
+from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
 
 #: Corner names in the order of every corner array.
 CORNERS = ("FL", "FR", "RL", "RR")
@@ -87,8 +87,9 @@ def _corners(value):
 @dataclasses.dataclass(frozen=True)
 class FullVehicle:
     """Full-vehicle parameters (see the module docstring for the model). Pairs are (front, rear); a number applies
-    to both axles. Every float is differentiable and vmappable. The defaults are the Defender 110-like vehicle of
-    `defender_110` (sources and assumptions there).
+    to both axles. Every float is differentiable and vmappable. The defaults are the Defender 110-class vehicle
+    `hpsjax.vehicle.DEFENDER_110_DATA`, the same vehicle as the roll plane's (one axle of it) and the quarter car's
+    (one corner) defaults; `defender_110` (sources and assumptions there, and on docs/models/vehicles.md).
 
     Attributes:
         sprung_mass: the whole sprung body, kg.
@@ -113,19 +114,19 @@ class FullVehicle:
             corners as the actual load), kg; `None`: the actual sprung mass.
     """
 
-    sprung_mass: float = 2680.0  # kg
-    roll_inertia: float = 1218.0  # kg m^2
-    pitch_inertia: float = 5229.0  # kg m^2
-    yaw_inertia: float = 5441.0  # kg m^2
-    wheelbase: float = 2.794  # m
-    cg_to_front_axle: float = 1.731  # m
-    cg_height: float = 0.95  # m
-    track_width: Any = 1.486  # m
-    strut_spacing: Any = 1.2  # m
-    roll_centre_height: Any = (0.45, 0.55)  # m
-    unsprung_mass: Any = (90.0, 95.0)  # kg
-    tyre_stiffness: Any = 350e3  # N/m
-    tyre_damping: Any = 500.0  # N s/m
+    sprung_mass: float = DEFENDER_110_DATA.sprung_mass  # kg, 2400
+    roll_inertia: float = DEFENDER_110_DATA.roll_inertia  # kg m^2, 1090
+    pitch_inertia: float = DEFENDER_110_DATA.pitch_inertia  # kg m^2, 4680
+    yaw_inertia: float = DEFENDER_110_DATA.yaw_inertia  # kg m^2, 4870
+    wheelbase: float = DEFENDER_110_DATA.wheelbase  # m, 2.794
+    cg_to_front_axle: float = DEFENDER_110_DATA.cg_to_front_axle  # m, 1.397
+    cg_height: float = DEFENDER_110_DATA.cg_height  # m, 0.85
+    track_width: Any = DEFENDER_110_DATA.track_width  # m, 1.486
+    strut_spacing: Any = None  # m (the track)
+    roll_centre_height: Any = DEFENDER_110_DATA.roll_centre_height  # m, 0.30
+    unsprung_mass: Any = DEFENDER_110_DATA.unsprung_mass  # kg, 80
+    tyre_stiffness: Any = DEFENDER_110_DATA.tyre_stiffness  # N/m, 275e3
+    tyre_damping: Any = DEFENDER_110_DATA.tyre_damping  # N s/m, 0
     tyre: MagicFormulaTyre = dataclasses.field(default_factory=default_tyre)
     strut_rear: Strut | None = None
     nominal_sprung_mass: float | None = None  # kg
@@ -685,40 +686,29 @@ def course_metrics(
 
 
 def defender_110() -> tuple[FullVehicle, Strut]:
-    """A Land Rover Defender 110-like vehicle at its gross vehicle mass, on 4S4 struts: (vehicle, strut).
+    """A Land Rover Defender 110-class vehicle on 4S4 struts: (vehicle, strut) = (`FullVehicle()`, `Strut()`).
 
-    Sourced (see /work/shared/REFERENCE.md and docs/models/full-vehicle.md):
-    - wheelbase 2.794 m, track 1.486 m front and rear, gross vehicle mass about 3,050 kg (Land Rover's Defender
-      110 specifications); beam axles at both ends (radius arms and Panhard rod front, trailing links and A-frame
-      rear), as modelled here;
-    - static strut pressures 6-10 MPa and at most about 40 MPa (Els 2006, ch. 2, after Els 1993): the piston
-      area 8.35e-4 m^2 (32.6 mm bore) puts the front struts at 6.09 MPa and the rear at 9.85 MPa;
-    - sprung mass 2,680 kg, inside the 2,500-3,000 kg that Els (2006) gives for heavy off-road vehicles.
+    One set of data (`hpsjax.vehicle.DEFENDER_110_DATA`) gives this preset, the roll plane's defaults (one axle:
+    `hpsjax.vehicle.RollPlane()`, `hpsjax.design.defender_roll_plane()`) and the quarter car's (one corner:
+    `hpsjax.vehicle.QuarterCar()`); docs/models/vehicles.md gives the source of each number:
 
-    Assumptions (no published value found):
-    - axle loads at GVM 1,200 kg front and 1,850 kg rear (the sum is the GVM); less the unsprung masses (90 kg
-      per front wheel, 95 kg per rear wheel: beam axle, hub, brake and a 235/85 R16 wheel) this puts the sprung CG
-      1.731 m behind the front axle;
-    - sprung CG height 0.95 m; roll centres 0.45 m (Panhard rod) and 0.55 m (A-frame) above the ground;
-    - roll, pitch and yaw inertias of a uniform box of the body's size (4.6 m x 1.79 m x 1.5 m):
-      m (W^2 + H^2)/12 = 1,218, m (l^2 + H^2)/12 = 5,229, m (l^2 + W^2)/12 = 5,441 kg m^2;
-    - struts 1.2 m apart on each axle; tyre vertical stiffness 350 kN/m and damping 500 N s/m (a 235/85 R16
-      light-truck tyre near 3 bar); lateral tyre `hpsjax.tyre.default_tyre()` (a 235/85 R16, sources there);
-    - accumulator volumes 0.14 L + 0.16 L per strut (the same at both axles, so that front and rear have the same
-      ride frequency, about 1.0 Hz soft, 1.45 Hz with valve 3 closed): at full bump (0.10 m) the adiabatic gas
-      reaches about 15 MPa (soft) and 31 MPa (stiff) at the rear.
+    - wheelbase 2.794 m and track 1.486 m front and rear (Land Rover's Defender 110 specifications, REFERENCE.md),
+      beam axles at both ends (radius arms and Panhard rod front, trailing links and A-frame rear), as modelled;
+    - sprung mass 2,400 kg shared evenly by the axles, CG 0.85 m above the ground, roll centres 0.30 m, 80 kg
+      unsprung per wheel, 235/85 R16 tyres of 275 kN/m (issue 11's review of a Defender 110; the gross vehicle mass,
+      about 3,050 kg, less the unsprung masses leaves room for this and a payload);
+    - inertias about the CG of a uniform box of the body's size (4.6 m x 1.79 m x 1.5 m): 1,090, 4,680, 4,870 kg m^2
+      (assumption; dynamic index I_y/(m a b) = 0.999);
+    - struts at the track (motion ratio 1); the default `Strut` (32 mm bore, 0.15 L + 0.25 L): each corner carries
+      600 kg, as the quarter car, at 7.42 MPa static, inside the 6-10 MPa of Els (2006, ch. 2, after Els 1993);
+    - the lateral tyre `hpsjax.tyre.default_tyre()` (a 235/85 R16, sources there).
     """
-    return FullVehicle(), Strut(piston_area=DEFENDER_PISTON_AREA, accumulator_volumes=DEFENDER_ACCUMULATOR_VOLUMES)
+    return FullVehicle(), Strut()
 
 
 #: Overall length of a Defender 110 station wagon, about 4.6 m (Land Rover specifications quote 4,599-4,639 mm
-#: depending on the bumper), m: the footprint for cone strikes.
-DEFENDER_LENGTH = 4.6  # m
-
-#: Piston area of the Defender preset's struts, m^2 (32.6 mm bore; static 6.09 MPa front, 9.85 MPa rear).
-DEFENDER_PISTON_AREA = 8.35e-4  # m^2
-#: Accumulator volumes of the Defender preset's struts at the static load, m^3.
-DEFENDER_ACCUMULATOR_VOLUMES = (1.4e-4, 1.6e-4)  # m^3
+#: depending on the bumper), m: the footprint for cone strikes (`hpsjax.vehicle.DEFENDER_110_DATA.body_length`).
+DEFENDER_LENGTH = DEFENDER_110_DATA.body_length  # m
 
 
 #: Units of the metrics the full vehicle adds to `hpsjax.simulation.summary_metrics` (`summary_metrics`,

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
-from hpsjax.vehicle import GRAVITY
+from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
 
 #: g for quoting accelerations in g, m/s^2: the one value of g in hpsjax (`hpsjax.vehicle.GRAVITY`, 9.81 m/s^2, the
 #: value of the sources; standard gravity 9.80665 m/s^2 differs by 0.03 %).
@@ -35,7 +35,7 @@ STANDARD_GRAVITY = GRAVITY
 
 #: Overall width of a Land Rover Defender 110 (1983–2016, body without mirrors): 1790 mm as quoted in
 #: Land Rover's Defender 110 technical specifications, m.
-DEFENDER_110_WIDTH = 1.79  # m
+DEFENDER_110_WIDTH = DEFENDER_110_DATA.body_width  # m, 1.79
 
 #: Default test speed: 45 km/h = 12.5 m/s. With the default Defender width and lateral offset the
 #: centre-line path then peaks at 0.645 g (6.33 m/s^2, in the second transition, section 4): a severe lane

@@ -59,14 +59,89 @@ from hpsjax._pytree import parameters
 GRAVITY = 9.81  # m/s^2
 
 
+@dataclasses.dataclass(frozen=True)
+class VehicleData:
+    """One vehicle's data, from which every vehicle model's defaults derive: the full vehicle is the whole
+    vehicle (`hpsjax.full_vehicle.FullVehicle`), the roll plane one axle of it (`RollPlane`), the quarter car one
+    corner (`QuarterCar`). Plain floats (not a pytree): a model's own fields are what a simulation differentiates.
+
+    `DEFENDER_110_DATA` is the Land Rover Defender 110-class vehicle of every default; docs/models/vehicles.md gives
+    the source of each number (or says that it is an assumption).
+
+    Attributes:
+        sprung_mass: the whole sprung body, kg.
+        front_axle_share: share of the sprung mass carried by the front axle (-); the CG is
+            (1 - share) L behind the front axle.
+        wheelbase: L, m.
+        track_width: front and rear, m.
+        cg_height: sprung CG above the ground at static rest, m.
+        roll_centre_height: both axles' roll centres above the ground, m.
+        unsprung_mass: per wheel, kg.
+        tyre_stiffness: vertical, per tyre, N/m.
+        tyre_damping: vertical, per tyre, N s/m.
+        wheel_centre_height: the unsprung masses' CG above the ground (the tyre's loaded radius), m.
+        roll_inertia: of the sprung body about its CG, kg m^2.
+        pitch_inertia: of the sprung body about its CG, kg m^2.
+        yaw_inertia: of the sprung body about its CG, kg m^2.
+        body_length: overall length (the footprint for cone strikes), m.
+        body_width: overall width (the ISO 3888 gates' vehicle width), m.
+    """
+
+    sprung_mass: float = 2400.0  # kg
+    front_axle_share: float = 0.5  # -
+    wheelbase: float = 2.794  # m
+    track_width: float = 1.486  # m
+    cg_height: float = 0.85  # m
+    roll_centre_height: float = 0.30  # m
+    unsprung_mass: float = 80.0  # kg
+    tyre_stiffness: float = 275e3  # N/m
+    tyre_damping: float = 0.0  # N s/m
+    wheel_centre_height: float = 0.38  # m
+    # a uniform box 4.6 m x 1.79 m x 1.5 m of 2,400 kg, m (W^2 + H^2)/12 etc. (1,090.8, 4,682, 4,873), rounded
+    roll_inertia: float = 1090.0  # kg m^2
+    pitch_inertia: float = 4680.0  # kg m^2
+    yaw_inertia: float = 4870.0  # kg m^2
+    body_length: float = 4.6  # m
+    body_width: float = 1.79  # m
+
+    @property
+    def cg_to_front_axle(self) -> float:
+        """a = (1 - front share) L, m."""
+        return (1.0 - self.front_axle_share) * self.wheelbase
+
+    @property
+    def front_sprung_mass(self) -> float:
+        """The front axle's share of the sprung mass, kg (the roll plane's `sprung_mass`)."""
+        return self.front_axle_share * self.sprung_mass
+
+    @property
+    def corner_sprung_mass(self) -> float:
+        """A front corner's share of the sprung mass, kg (the quarter car's `sprung_mass`)."""
+        return 0.5 * self.front_sprung_mass
+
+    @property
+    def cg_height_above_roll_axis(self) -> float:
+        """h' = h - h_rc, m."""
+        return self.cg_height - self.roll_centre_height
+
+    @property
+    def front_roll_inertia(self) -> float:
+        """The front axle's share of the roll inertia about the CG, kg m^2 (the roll plane's `roll_inertia`)."""
+        return self.front_axle_share * self.roll_inertia
+
+
+#: The Land Rover Defender 110-class vehicle of every default (sources in docs/models/vehicles.md).
+DEFENDER_110_DATA = VehicleData()
+
+
 @parameters
 @dataclasses.dataclass(frozen=True)
 class QuarterCar:
     """Quarter-car parameters (one corner: its share of the sprung mass, one strut, one tyre).
 
-    The defaults are one corner of a Land Rover Defender 110-class vehicle (docs/models/vehicles.md gives the
-    source of each number): 2,400 kg sprung, evenly shared by the four corners; a beam-axle wheel station of
-    80 kg; a 235/85 R16 tyre of 275 kN/m.
+    The defaults are one corner of the Land Rover Defender 110-class vehicle `DEFENDER_110_DATA` (docs/models/
+    vehicles.md gives the source of each number): 2,400 kg sprung, evenly shared by the four corners; a beam-axle
+    wheel station of 80 kg; a 235/85 R16 tyre of 275 kN/m.
 
     Attributes:
         sprung_mass: the corner's share of the sprung mass, kg.
@@ -77,10 +152,10 @@ class QuarterCar:
             variables at this load), kg; `None` means `sprung_mass`.
     """
 
-    sprung_mass: float = 600.0  # kg
-    unsprung_mass: float = 80.0  # kg
-    tyre_stiffness: float = 275e3  # N/m
-    tyre_damping: float = 0.0  # N s/m
+    sprung_mass: float = DEFENDER_110_DATA.corner_sprung_mass  # kg, 600
+    unsprung_mass: float = DEFENDER_110_DATA.unsprung_mass  # kg, 80
+    tyre_stiffness: float = DEFENDER_110_DATA.tyre_stiffness  # N/m, 275e3
+    tyre_damping: float = DEFENDER_110_DATA.tyre_damping  # N s/m, 0
     nominal_sprung_mass: float | None = None  # kg
 
     n_struts = 1
@@ -128,8 +203,9 @@ class QuarterCar:
 class RollPlane:
     """Roll-plane half-car parameters (one axle: two struts, two unsprung masses, two tyres).
 
-    The defaults are one axle of a Land Rover Defender 110-class vehicle, the same as `hpsjax.design.
-    defender_roll_plane()` (docs/models/vehicles.md gives the source of each number): half of 2,400 kg sprung,
+    The defaults are one axle of the Land Rover Defender 110-class vehicle `DEFENDER_110_DATA`, the same as
+    `hpsjax.design.defender_roll_plane()` and the front axle of `hpsjax.full_vehicle.FullVehicle()`
+    (docs/models/vehicles.md gives the source of each number): half of 2,400 kg sprung,
     roll inertia 545 kg m^2 about the CG (a uniform box 1.79 m wide and 1.5 m high), track 1.486 m, CG 0.85 m
     above the ground with the roll centre 0.30 m above the ground, 80 kg unsprung per wheel, 275 kN/m tyres with
     the wheel centre at 0.38 m (235/85 R16 under load).
@@ -153,17 +229,17 @@ class RollPlane:
             loaded radius), m; their own lateral inertia moves 2 m_u a_y h_u/t across the axle.
     """
 
-    sprung_mass: float = 1200.0  # kg
-    roll_inertia: float = 545.0  # kg m^2, about the sprung CG
-    track_width: float = 1.486  # m
+    sprung_mass: float = DEFENDER_110_DATA.front_sprung_mass  # kg, 1200
+    roll_inertia: float = DEFENDER_110_DATA.front_roll_inertia  # kg m^2 about the sprung CG, 545
+    track_width: float = DEFENDER_110_DATA.track_width  # m, 1.486
     strut_spacing: float | None = None  # m
-    cg_height_above_roll_axis: float = 0.55  # m
-    unsprung_mass: float = 80.0  # kg
-    tyre_stiffness: float = 275e3  # N/m
-    tyre_damping: float = 0.0  # N s/m
+    cg_height_above_roll_axis: float = DEFENDER_110_DATA.cg_height_above_roll_axis  # m, 0.55
+    unsprung_mass: float = DEFENDER_110_DATA.unsprung_mass  # kg, 80
+    tyre_stiffness: float = DEFENDER_110_DATA.tyre_stiffness  # N/m, 275e3
+    tyre_damping: float = DEFENDER_110_DATA.tyre_damping  # N s/m, 0
     nominal_sprung_mass: float | None = None  # kg
-    roll_centre_height: float = 0.30  # m
-    wheel_centre_height: float = 0.38  # m
+    roll_centre_height: float = DEFENDER_110_DATA.roll_centre_height  # m, 0.30
+    wheel_centre_height: float = DEFENDER_110_DATA.wheel_centre_height  # m, 0.38
 
     n_struts = 2
 
@@ -242,4 +318,4 @@ class RollPlane:
         return self.sprung_mass * GRAVITY * self.cg_height_above_roll_axis * (jnp.cos(q[1]) - 1.0)
 
 
-__all__ = ["GRAVITY", "QuarterCar", "RollPlane"]
+__all__ = ["DEFENDER_110_DATA", "GRAVITY", "QuarterCar", "RollPlane", "VehicleData"]

@@ -26,11 +26,15 @@ MASS, WHEELBASE, CG_FRONT = 2400.0, 2.794, 1.25
 def decoupled_vehicle(**changes):
     b = WHEELBASE - CG_FRONT
     # every test vehicle has the same pytree structure (pairs everywhere), so that compilations are shared
+    # every number given (not the preset's), so that the measured errors quoted in the docs do not move with it
     base = fv.FullVehicle(
         sprung_mass=MASS,
         wheelbase=WHEELBASE,
         cg_to_front_axle=CG_FRONT,
+        cg_height=0.95,
+        roll_inertia=1218.0,
         pitch_inertia=MASS * CG_FRONT * b,
+        yaw_inertia=5441.0,
         track_width=(1.486, 1.486),
         strut_spacing=(1.2, 1.3),
         roll_centre_height=(0.4, 0.5),
@@ -296,6 +300,44 @@ def test_energy_balance(case):
     assert np.max(np.abs(np.asarray(tr.history["body_position"][1]))) > 1e-3  # the body rolls
     print(f"energy {case}: residual {residual:.3g} J of {dissipated:.4g} J dissipated")
     assert abs(residual) < 1e-4 * dissipated, (residual, dissipated)
+
+
+def test_one_set_of_defaults_for_the_three_vehicle_models():
+    """The full vehicle's preset, the roll plane's defaults (one axle) and the quarter car's (one corner) are one
+    vehicle, `hpsjax.vehicle.DEFENDER_110_DATA`: the same masses, heights, tyres and track, each axle's share of the
+    sprung mass and of the roll inertia, and the same strut at the same static pressure at every corner."""
+    from hpsjax.design import defender_roll_plane
+    from hpsjax.strut import charge
+    from hpsjax.vehicle import DEFENDER_110_DATA, RollPlane
+
+    vehicle, strut = fv.defender_110()
+    assert strut == Strut()
+    axle, corner = RollPlane(), QuarterCar()
+    assert defender_roll_plane() == axle
+    length, a = vehicle.wheelbase, vehicle.cg_to_front_axle
+    front_share = (length - a) / length
+    for value, expected in (
+        (vehicle.sprung_mass, DEFENDER_110_DATA.sprung_mass),
+        (axle.sprung_mass, vehicle.sprung_mass * front_share),
+        (corner.sprung_mass, vehicle.sprung_mass * front_share / 2),
+        (axle.roll_inertia, vehicle.roll_inertia * front_share),
+        (axle.cg_height_above_roll_axis, vehicle.cg_height - vehicle.roll_centre_height),
+        (axle.roll_centre_height, vehicle.roll_centre_height),
+        (axle.track_width, vehicle.track_width),
+        (axle.unsprung_mass, vehicle.unsprung_mass),
+        (corner.unsprung_mass, vehicle.unsprung_mass),
+        (axle.tyre_stiffness, vehicle.tyre_stiffness),
+        (corner.tyre_stiffness, vehicle.tyre_stiffness),
+        (axle.tyre_damping, vehicle.tyre_damping),
+        (corner.tyre_damping, vehicle.tyre_damping),
+        (vehicle.pitch_inertia / (vehicle.sprung_mass * a * (length - a)), 1.0),  # dynamic index
+    ):
+        assert value == pytest.approx(expected, rel=1e-3), (value, expected)
+    assert axle.strut_spacing is None and vehicle.strut_spacing is None  # struts at the track
+    setup = fv.make_setup(vehicle, strut)
+    quarter = charge(strut, corner.strut_load(corner.sprung_mass)[0], corner.strut_load(corner.sprung_mass)[0])
+    np.testing.assert_allclose(setup.charge.static_pressure, float(quarter.static_pressure), rtol=1e-12)
+    assert 6e6 < float(quarter.static_pressure) < 10e6  # the sources' range
 
 
 def test_driven_double_lane_change_and_its_energy_balance():
