@@ -11,8 +11,9 @@ Coordinates and velocities (displacements from static rest):
 
 - body heave z (up), roll phi (positive with the left side up), pitch theta (positive nose down);
 - wheel vertical displacements z_u,i (the axle at wheel i);
-- planar motion: forward speed U (given, constant), lateral velocity v of the sprung CG and yaw rate r in the
-  vehicle frame, and the earth-frame position (X, Y) and yaw angle psi of the CG,
+- planar motion: forward speed U (given: constant, or a prescribed history U(t), e.g. the rising speed of
+  `hpsjax.manoeuvre.SteadyStateCircle`), lateral velocity v of the sprung CG and yaw rate r in the vehicle
+  frame, and the earth-frame position (X, Y) and yaw angle psi of the CG,
   X' = U cos psi - v sin psi,  Y' = U sin psi + v cos psi,  psi' = r  (large yaw angles);
 - the relaxed slip angle alpha_i of each tyre.
 
@@ -38,8 +39,12 @@ with S, C, L the strut, contact-lateral and contact-longitudinal matrices, h' = 
 CG's height above the roll axis (the destabilising gravity moment of the roll plane), and the last term the
 transport acceleration U r of every mass in the rotating frame. Through C the lateral tyre forces give the roll
 moment F_y (h - h_rc) on the body and the kinematic load transfer +-F_y h_rc/t on the axle's wheels. A drive force
-F_drive = -r (m_s v + sum m_u c_i) - sum F_x holds the forward speed constant; its power enters the energy
-balance.
+F_drive = m U' - r (m_s v + sum m_u c_i) - sum F_x (m the whole mass) gives the forward speed its prescribed
+history; its power enters the energy balance. The forward motion is prescribed, not a degree of freedom: with the
+unsprung masses equal left and right, U' does not enter the other equations (the kinetic energy is
+1/2 m U^2 + 1/2 u^T M u exactly), and the drive force and the inertia force m U' are taken to act in the plane of
+the CG, so that the model has no longitudinal load transfer (m U' h/L per axle: 73 N at 0.1 m/s^2, 0.6 % of a
+Defender axle's load) and no pitch from them; the tyres' longitudinal slip is not modelled.
 
 Tyres: vertical as in the other models (linear spring and damper that cannot pull); laterally the Magic Formula
 force of `hpsjax.tyre.MagicFormulaTyre` at the relaxed slip angle (relaxation length, `hpsjax.tyre.slip_angle_rate`)
@@ -259,6 +264,7 @@ class FullVehicleState(NamedTuple):
     planar_velocity: lateral velocity v of the CG (m/s, vehicle frame) and yaw rate r (rad/s), shape (2,).
     slip_angle: relaxed slip angles of the tyres, rad (positive gives a force to the left), shape (4,).
     driver_steering: the driver's road-wheel angle (its state, `hpsjax.driver`), rad; 0 without a driver.
+    time: the time since the start, s (its rate is 1): the clock of a prescribed speed history U(t).
     """
 
     body_position: jax.Array
@@ -272,6 +278,7 @@ class FullVehicleState(NamedTuple):
     planar_velocity: jax.Array
     slip_angle: jax.Array
     driver_steering: jax.Array
+    time: jax.Array
 
 
 class FullExcitation(NamedTuple):
@@ -280,7 +287,8 @@ class FullExcitation(NamedTuple):
     road_height: road height under each tyre (FL, FR, RL, RR), m, shape (4, 2N + 1).
     road_rate: its time derivative, m/s, shape (4, 2N + 1).
     steering_angle: open-loop road-wheel steering angle of the front wheels, rad (positive left), (2N + 1,).
-    speed: forward speed U, m/s (scalar).
+    speed: forward speed U, m/s: a number (constant), or a speed history, any pytree with a method `speed(t)` (t
+        in s, jnp-differentiable; e.g. `hpsjax.manoeuvre.SpeedHistory` or `hpsjax.manoeuvre.SteadyStateCircle`).
     driver: a path-following driver (`hpsjax.driver.PreviewDriver`), whose lagged road-wheel angle is added to the
         open-loop steering, or None.
     path: the path the driver follows (with `lateral_error(x, y)`, e.g. `hpsjax.manoeuvre.Path`), or None.
@@ -355,7 +363,7 @@ class FullSetup:
     strut_matrix: jax.Array  # (4, 9)
     contact_matrix: jax.Array  # (4, 9)
     longitudinal_matrix: jax.Array  # (4, 9)
-    speed: jax.Array  # m/s
+    speed: Any  # m/s: a scalar, or a speed history with `speed(t)` (`forward_speed`)
     driver: Any = None
     path: Any = None
     start: Any = None  # initial (X, Y, yaw), m, m, rad
@@ -369,7 +377,9 @@ def make_setup(vehicle: FullVehicle, strut: Strut, excitation: FullExcitation | 
     struts = corner_struts(vehicle, strut)
     ch = jax.vmap(charge)(struts, nominal_loads, loads)
     strut_matrix, contact, longitudinal = vehicle.kinematics()
-    speed = jnp.asarray(1.0 if excitation is None else excitation.speed, dtype=float)
+    speed = 1.0 if excitation is None else excitation.speed
+    if not hasattr(speed, "speed"):
+        speed = jnp.asarray(speed, dtype=float)
     return FullSetup(
         vehicle=vehicle,
         strut=strut,
@@ -410,7 +420,18 @@ def initial_state(setup: FullSetup, valves: jax.Array | None = None) -> FullVehi
         planar_velocity=jnp.zeros(2),
         slip_angle=jnp.zeros(4),
         driver_steering=jnp.zeros(()),
+        time=jnp.zeros(()),
     )
+
+
+def forward_speed(history, time):
+    """The forward speed U (m/s) and its rate U' (m/s^2) at `time` (s): a number is a constant speed (U' = 0); a
+    speed history (anything with `speed(t)`) gives U(t) and, by forward-mode differentiation, U'(t)."""
+    if hasattr(history, "speed"):
+        time = jnp.asarray(time, dtype=float)
+        return jax.jvp(history.speed, (time,), (jnp.ones_like(time),))
+    speed = jnp.asarray(history, dtype=float)
+    return speed, jnp.zeros_like(speed)
 
 
 def _corner_strut(s: Strut, ch: Charge, valves, gas_volume, gas_temperature, compression, compression_rate):
@@ -443,7 +464,7 @@ def _velocity(y: FullVehicleState):
 def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, steering_angle, commands):
     """The right-hand side dy/dt and the instantaneous outputs of the full vehicle (see the module docstring)."""
     v = setup.vehicle
-    speed = setup.speed
+    speed, speed_rate = forward_speed(setup.speed, y.time)
     u = _velocity(y)
     position = jnp.concatenate([y.body_position, jnp.zeros(2), y.unsprung_position])
     compression = setup.strut_matrix @ position
@@ -515,10 +536,11 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
         acceleration[3:5],
         slip_rate,
         driver_rate,
+        jnp.ones_like(y.time),
     )
 
     lateral_momentum = m_s * lateral_velocity + jnp.sum(m_u * contact_lateral)
-    drive_force = -yaw_rate * lateral_momentum - jnp.sum(force_x)
+    drive_force = (m_s + jnp.sum(m_u)) * speed_rate - yaw_rate * lateral_momentum - jnp.sum(force_x)
     tyre_loss = jnp.where(tyre_force > 0, c_t * (road_rate - y.unsprung_velocity) ** 2, 0.0)
     outputs = {
         "body_acceleration": acceleration[:3],
@@ -551,12 +573,14 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
 
 
 def mechanical_energy(setup: FullSetup, y: FullVehicleState, road_height):
-    """Kinetic energy of the motion relative to steady straight running at U, gravitational, tyre, end-stop and
-    gas stored energy plus p_atm V, J; dE/dt = road_power + manoeuvre_power - dissipated_power + heat_to_gas."""
+    """Kinetic energy (of the forward motion, 1/2 m U^2, and of the motion relative to straight running at U),
+    gravitational, tyre, end-stop and gas stored energy plus p_atm V, J;
+    dE/dt = road_power + manoeuvre_power - dissipated_power + heat_to_gas."""
     v, s, ch = setup.vehicle, setup.corner_strut, setup.charge
     u = _velocity(y)
-    kinetic = 0.5 * u @ v.mass_matrix() @ u
     m_u = _corners(v.unsprung_mass)
+    speed, _ = forward_speed(setup.speed, y.time)
+    kinetic = 0.5 * u @ v.mass_matrix() @ u + 0.5 * (v.sprung_mass + jnp.sum(m_u)) * speed**2
     h_axis = v.cg_height - v.roll_axis_height()
     gravity = GRAVITY * (
         v.sprung_mass * y.body_position[0]
@@ -626,7 +650,8 @@ def road_excitation(
         vehicle: the `FullVehicle` (its wheelbase delays the rear wheels).
         dt: time step, s.
         n_steps: number of steps.
-        speed: forward speed U, m/s (> 0).
+        speed: forward speed U, m/s (> 0): a number, or a speed history U(t) (anything with `speed(t)`, e.g.
+            `hpsjax.manoeuvre.SpeedHistory`, `hpsjax.manoeuvre.SteadyStateCircle`), on a flat road only.
         left: road (`hpsjax.road.Road`) of the left wheel track; `None` is a flat road.
         right: road of the right wheel track; `None` drives both sides with `left`.
         steering: open-loop front-wheel steering angle, rad: a function of time t (s, jnp-compatible) or `None`.
@@ -636,16 +661,31 @@ def road_excitation(
     """
     from hpsjax.road import Flat, sample_wheel_paths
 
-    check_positive("speed", speed, "m/s")
-    left = Flat() if left is None else left
-    height, rate = sample_wheel_paths(left, right, speed, dt, n_steps, vehicle.wheelbase)
     time = 0.5 * jnp.asarray(dt, dtype=float) * jnp.arange(2 * int(n_steps) + 1)
+    if hasattr(speed, "speed"):  # a speed history U(t)
+        if not all(road is None or isinstance(road, Flat) for road in (left, right)):
+            raise ValueError(
+                "a speed history U(t) needs a flat road (left and right None or Flat): the wheel paths are "
+                "sampled at a constant speed"
+            )
+        samples = speed.speed(time)
+        if is_concrete(samples) and not bool(jnp.all(samples > 0.0)):
+            raise ValueError(
+                f"the speed history reaches {float(jnp.min(samples))!r} m/s within the run; the allowed range is "
+                "(0, inf) m/s"
+            )
+        height, rate = sample_wheel_paths(Flat(), None, float(samples[0]), dt, n_steps, vehicle.wheelbase)
+    else:
+        check_positive("speed", speed, "m/s")
+        left = Flat() if left is None else left
+        height, rate = sample_wheel_paths(left, right, speed, dt, n_steps, vehicle.wheelbase)
+        speed = jnp.asarray(speed, dtype=float)
     steer = jnp.zeros_like(time) if steering is None else jnp.asarray(steering(time), dtype=float)
     return FullExcitation(
         height,
         rate,
         steer,
-        jnp.asarray(speed, dtype=float),
+        speed,
         driver,
         path,
         None if start is None else jnp.asarray(start, dtype=float),
@@ -682,6 +722,61 @@ def course_metrics(
         "max_lane_violation": result.max_lane_violation,
         "rms_roll_on_course": jnp.sqrt(jnp.sum(on_course * roll**2, axis=-1) / jnp.sum(on_course, axis=-1)),
         "peak_roll_on_course": jnp.max(on_course * jnp.abs(roll), axis=-1),
+    }
+
+
+def _weighted_slope(x, y, weight):
+    """Least-squares slope of y on x with weights (0 or 1: the samples used), differentiable."""
+    total = jnp.sum(weight, axis=-1, keepdims=True)
+    x_mean = jnp.sum(weight * x, axis=-1, keepdims=True) / total
+    y_mean = jnp.sum(weight * y, axis=-1, keepdims=True) / total
+    dx = x - x_mean
+    return jnp.sum(weight * dx * (y - y_mean), axis=-1) / jnp.sum(weight * dx**2, axis=-1)
+
+
+def circle_metrics(trajectory, circle, dt: float, *, lateral_acceleration_range=(0.0, jnp.inf), start_time=0.0):
+    """ISO 4138 method 1 (constant radius, `hpsjax.manoeuvre.SteadyStateCircle`) read from a full-vehicle run.
+
+    Over the samples with t >= `start_time` and the lateral acceleration a_y inside `lateral_acceleration_range`
+    (m/s^2, taken on the inside of the turn), by least squares against a_y:
+
+    - `steer_angle_gradient`: d delta/d a_y, rad/(m/s^2), the road-wheel angle's gradient (the steering-wheel
+      angle's divided by the steering ratio): on a constant radius the understeer gradient of ISO 8855 if the
+      vehicle were in a steady state;
+    - `understeer_gradient`: d(delta - L/R_ss)/d a_y with the steady-state path radius R_ss = V/r (ISO 8855:
+      speed over yaw velocity), rad/(m/s^2). While the speed rises the side slip angle beta changes, the yaw rate
+      is V/R - beta' rather than V/R, and the steer angle gradient carries + L (dbeta/dt)/V's change with a_y
+      (about -L (m_r/C_r) a_y' R/(2 V^3) for the bicycle model); this form does not;
+    - `max_radius_deviation`: the largest |distance of the CG from the circle's centre - R| over those samples, m;
+    - `lateral_acceleration_span`: (lowest, highest) a_y of the samples used, m/s^2.
+
+    Args:
+        trajectory: a full-vehicle `Trajectory` driven round `circle.path` with the speed history `circle`.
+        circle: the `SteadyStateCircle`.
+        dt: time step, s.
+        lateral_acceleration_range: (lowest, highest) a_y used, m/s^2.
+        start_time: samples before it (the entry into the circle) are left out, s.
+    """
+    h = trajectory.history
+    n = h["yaw_rate"].shape[-1]
+    time = dt * jnp.arange(n)
+    speed = circle.speed(time)
+    ay = circle.turn * h["lateral_acceleration"]
+    steer = circle.turn * h["steering_angle"]
+    path_curvature = circle.turn * h["yaw_rate"] / speed  # 1/R_ss = r/V
+    wheelbase = trajectory.setup.vehicle.wheelbase
+    low, high = lateral_acceleration_range
+    used = ((time >= start_time) & (ay >= low) & (ay <= high)).astype(ay.dtype)
+    x, y = h["planar_position"][..., 0, :], h["planar_position"][..., 1, :]
+    deviation = jnp.abs(jnp.hypot(x, y - circle.turn * circle.radius) - circle.radius)
+    return {
+        "steer_angle_gradient": _weighted_slope(ay, steer, used),
+        "understeer_gradient": _weighted_slope(ay, steer - wheelbase * path_curvature, used),
+        "max_radius_deviation": jnp.max(used * deviation, axis=-1),
+        "lateral_acceleration_span": (
+            jnp.min(jnp.where(used > 0, ay, jnp.inf), axis=-1),
+            jnp.max(jnp.where(used > 0, ay, -jnp.inf), axis=-1),
+        ),
     }
 
 
@@ -799,11 +894,13 @@ __all__ = [
     "FullVehicleState",
     "axle_setups",
     "check_axle_struts",
+    "circle_metrics",
     "corner_struts",
     "course_metrics",
     "defender_110",
     "derivatives",
     "equalisation_time_constant",
+    "forward_speed",
     "initial_state",
     "make_setup",
     "mechanical_energy",

@@ -484,8 +484,10 @@ class SteadyStateCircle:
         return CircularPath(self.radius, self.turn)
 
     def speed(self, t: jax.Array) -> jax.Array:
-        """V(t) in m/s."""
-        t = jnp.clip(jnp.asarray(t, dtype=float), 0.0, None)
+        """V(t) in m/s (V_0 before t = 0). A speed history for the full vehicle (`hpsjax.full_vehicle.
+        road_excitation(..., speed=circle)`): its rate at t = 0 is the rising one."""
+        t = jnp.asarray(t, dtype=float)
+        t = jnp.where(t >= 0.0, t, 0.0)
         return jnp.sqrt(self.initial_speed**2 + self.radius * self.lateral_acceleration_rate * t)
 
     def reference_lateral_acceleration(self, t: jax.Array) -> jax.Array:
@@ -505,6 +507,50 @@ class SteadyStateCircle:
     def reference_yaw_rate(self, t: jax.Array) -> jax.Array:
         """r_ref(t) = ±V(t)/R in rad/s."""
         return self.turn * self.speed(t) / self.radius
+
+
+# a pytree (the floats differentiable, the turn direction static), so that it can be the full vehicle's speed history
+jax.tree_util.register_dataclass(
+    SteadyStateCircle,
+    data_fields=["radius", "initial_speed", "lateral_acceleration_rate", "duration"],
+    meta_fields=["turn"],
+)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SpeedHistory:
+    """A prescribed forward speed U(t), piecewise linear through the knots (time[i], speed[i]) and constant
+    outside them: the full vehicle's speed history (`hpsjax.full_vehicle.road_excitation(..., speed=history)`).
+    Both arrays are differentiable.
+
+    Attributes:
+        times: knot times, s, strictly increasing, shape (K,) (K >= 2).
+        speeds: the speeds there, m/s (> 0), shape (K,).
+    """
+
+    times: jax.Array  # s
+    speeds: jax.Array  # m/s
+
+    def __post_init__(self):
+        if is_concrete((self.times, self.speeds)):
+            time = np.asarray(self.times, dtype=float)
+            speed = np.asarray(self.speeds, dtype=float)
+            if time.ndim != 1 or time.shape != speed.shape or time.size < 2:
+                raise ValueError(
+                    f"SpeedHistory: times and speeds must be 1-D of the same length >= 2, got shapes {time.shape} "
+                    f"and {speed.shape}"
+                )
+            if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0.0):
+                raise ValueError(f"SpeedHistory: times = {time.tolist()!r} s must be finite and strictly increasing")
+            if not np.all(np.isfinite(speed)) or np.any(speed <= 0.0):
+                raise ValueError(
+                    f"SpeedHistory: speeds = {speed.tolist()!r} m/s is outside the allowed range (0, inf) m/s"
+                )
+
+    def speed(self, t: jax.Array) -> jax.Array:
+        """U(t) in m/s."""
+        return jnp.interp(jnp.asarray(t, dtype=float), jnp.asarray(self.times), jnp.asarray(self.speeds))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -839,6 +885,7 @@ __all__ = [
     "DoubleLaneChange",
     "Gate",
     "Path",
+    "SpeedHistory",
     "SteadyStateCircle",
     "SteeringInput",
     "course_result",

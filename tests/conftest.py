@@ -27,6 +27,7 @@ SLOW = (
     "tests/test_full_vehicle.py::test_driven_double_lane_change_and_its_energy_balance",
     "tests/test_full_vehicle.py::test_energy_balance",
     "tests/test_full_vehicle.py::test_finite_difference_gradients_through_contact_and_lift_off",
+    "tests/test_full_vehicle.py::test_iso4138_rising_speed_circle_against_bicycle_model",
     "tests/test_full_vehicle.py::test_vmap_over_loads_equals_loop",
     "tests/test_gas.py::test_check_grads_on_gas_functions",
     "tests/test_gas.py::test_reference_gradients_finite_over_the_envelope",

@@ -246,6 +246,60 @@ def test_steady_state_cornering_against_bicycle_model_and_roll_closed_form(pisto
     assert abs(roll_gradient / closed_form - 1.0) < 0.02, (roll_gradient, closed_form)
 
 
+def test_iso4138_rising_speed_circle_against_bicycle_model():
+    """ISO 4138 method 1 on the full vehicle: the preview driver holds a 400 m circle while the speed rises so that
+    a_y = V^2/R grows by 0.002 m/s^2 per second (from 0.12 m/s^2, V 6.9 -> 11.0 m/s over 90 s), read over
+    a_y = 0.14-0.30 m/s^2 (after the 10 s entry).
+
+    - The understeer gradient d(delta - L r/V)/d a_y (the steady-state path radius V/r, `circle_metrics`) against
+      the bicycle model m_f/C_f - m_r/C_r (as in the constant-steer test): +0.31 % measured.
+    - The steer angle gradient d delta/d a_y against the quasi-steady bicycle model on the same samples,
+      delta = L/R + K a_y + L (m_r/C_r) a_y'/V (the side slip angle falls by (m_r/C_r) a_y' per second, so the
+      yaw rate is V/R - beta'): -1.97 % from K alone, -0.36 % with the side-slip term.
+    The run is slow on purpose: at a_y' = 0.01 m/s^3 (R = 400 m, a_y 0.21-0.36) the understeer gradient came out
+    4.4 % low (the lags of the lateral dynamics change with V), and at low speed (3-5 m/s) the driver's entry
+    transient on a 100 m circle takes 10 s to settle."""
+    from hpsjax.driver import PreviewDriver
+    from hpsjax.manoeuvre import SteadyStateCircle
+
+    vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
+    strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0), piston_area=1.9635e-3)
+    rate = 0.002
+    circle = SteadyStateCircle(
+        radius=400.0, initial_speed=float(np.sqrt(0.12 * 400.0)), lateral_acceleration_rate=rate, duration=90.0
+    )
+    n = round(circle.duration / DT)
+    ex = fv.road_excitation(vehicle, DT, n, circle, driver=PreviewDriver(), path=circle.path)
+    tr = sim.simulate(
+        vehicle, strut, ex, DT, outputs=("lateral_acceleration", "yaw_rate", "steering_angle", "planar_position")
+    )
+    result = fv.circle_metrics(tr, circle, DT, start_time=10.0)
+    low, high = (float(v) for v in result["lateral_acceleration_span"])
+    assert low < 0.15 and high > 0.29
+    assert float(result["max_radius_deviation"]) < 0.01  # the driver holds the circle
+    a, b = CG_FRONT, WHEELBASE - CG_FRONT
+    m_u = np.array([90.0, 85.0])
+    axle_mass = MASS * np.array([b, a]) / WHEELBASE + 2 * m_u
+    wheel_load = MASS * GRAVITY * np.array([b, a]) / (2 * WHEELBASE) + m_u * GRAVITY
+    stiffness = 2 * np.asarray(vehicle.tyre.cornering_stiffness(jnp.asarray(wheel_load)))
+    gradient = axle_mass[0] / stiffness[0] - axle_mass[1] / stiffness[1]
+    understeer = float(result["understeer_gradient"])
+    steer = float(result["steer_angle_gradient"])
+    # the quasi-steady closed form of the steer angle on the samples used
+    time = DT * np.arange(n)
+    ay = np.asarray(tr.history["lateral_acceleration"])
+    used = (time >= 10.0) & (ay >= low) & (ay <= high)
+    quasi_steady = gradient * ay + WHEELBASE * axle_mass[1] / stiffness[1] * rate / np.asarray(circle.speed(time))
+    steer_expected = np.polyfit(ay[used], quasi_steady[used], 1)[0]
+    print(
+        f"ISO 4138: understeer gradient {understeer:.6g} rad/(m/s^2), bicycle model {gradient:.6g}: "
+        f"{understeer / gradient - 1:+.2e}; steer angle gradient {steer:.6g} against K {steer / gradient - 1:+.2e}, "
+        f"against the quasi-steady form {steer_expected:.6g}: {steer / steer_expected - 1:+.2e}"
+    )
+    assert abs(understeer / gradient - 1.0) < 0.02, (understeer, gradient)
+    assert abs(steer / steer_expected - 1.0) < 0.02, (steer, steer_expected)
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Energy balance
 
@@ -269,7 +323,7 @@ def energy_residual(vehicle, strut, ex, dt):
     return work - float(e1 - e0) - dissipated + integral("heat_to_gas"), dissipated, tr
 
 
-@pytest.mark.parametrize("case", ["bump-left", "steer"])
+@pytest.mark.parametrize("case", ["bump-left", "steer", "steer-rising-speed"])
 def test_energy_balance(case):
     vehicle = decoupled_vehicle(pitch_inertia=3000.0)
     strut = Strut(gas=GasModel("bwr-ee"))
@@ -291,8 +345,15 @@ def test_energy_balance(case):
             8.0,
         )
     else:  # a lane-change-like steer: sine of 0.05 rad over one second at 15 m/s
+        speed = 15.0
+        if case == "steer-rising-speed":  # the drive force's m U' U is in the work, 1/2 m U^2 in the energy
+            from hpsjax.manoeuvre import SteadyStateCircle
+
+            # a smooth speed history, 12 -> 15.6 m/s in 1 s (a piecewise-linear one's kinks in U' cost the
+            # trapezoid sums of the powers their order)
+            speed = SteadyStateCircle(radius=100.0, initial_speed=12.0, lateral_acceleration_rate=1.0, duration=1.0)
         ex = fv.road_excitation(
-            vehicle, DT, N_STEPS, 15.0, steering=lambda t: 0.05 * jnp.sin(2 * jnp.pi * t) * (t < 1.0)
+            vehicle, DT, N_STEPS, speed, steering=lambda t: 0.05 * jnp.sin(2 * jnp.pi * t) * (t < 1.0)
         )
     residual, dissipated, tr = energy_residual(vehicle, strut, ex, DT)
     assert float(np.min(np.asarray(tr.history["tyre_force"]))) > 0.0
