@@ -452,9 +452,12 @@ class SteadyStateCircle:
         a_ref(t) = V_0²/R + ȧ t,   V(t) = sqrt(V_0² + R ȧ t),
         s(t) = 2/(3 R ȧ) ((V_0² + R ȧ t)^{3/2} − V_0³),   ψ_ref(t) = ±s(t)/R,   r_ref(t) = ±V(t)/R.
 
-    ISO 4138 asks for data at lateral-acceleration increments of at most 0.5 m/s²; a continuous rise of
-    `lateral_acceleration_rate` (default 0.1 m/s² per s, an assumption) keeps the vehicle quasi-steady.
-    The radius is the user's choice (default 40 m, an assumption).
+    ISO 4138 asks for data at lateral-acceleration increments of at most 0.5 m/s²; the rate
+    `lateral_acceleration_rate` (default 0.1 m/s² per s) and the radius (default 40 m) are assumptions to set per
+    test. How slow is quasi-steady depends on the vehicle: on the full vehicle the understeer gradient came out
+    4.4 % below the linear closed form at 0.01 m/s³ and 0.3 % at 0.002 m/s³ (docs/models/full-vehicle.md).
+    The circle is also the full vehicle's speed history: `speed(t)`, a pytree (radius, speeds and rate are
+    differentiable leaves, the turn direction static).
 
     Attributes:
         radius: R, m.
