@@ -7,6 +7,9 @@ tests after it (`pytest -m slow`). A test is slow when it took 14 s or more on 2
 function with all its parameters), rather than decorated one by one, so that the list is one place to revise.
 """
 
+import os
+import time
+
 import jax
 import pytest
 
@@ -47,3 +50,20 @@ def pytest_collection_modifyitems(config, items):
         function_id = item.nodeid.split("[")[0]
         if any(function_id == slow or function_id.startswith(slow + "::") for slow in SLOW):
             item.add_marker(pytest.mark.slow)
+
+
+# `HPSJAX_TEST_TIMES=FILE pytest ...` appends one line per test, "nodeid wall_s cpu_s", so that the slow list can be
+# revised on a shared machine: the process CPU time of a test is what its wall time would be on a quiet one
+# (within the few multi-threaded XLA kernels), whatever else the machine runs.
+_TIMES = os.environ.get("HPSJAX_TEST_TIMES")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    if not _TIMES:
+        yield
+        return
+    wall, cpu = time.perf_counter(), time.process_time()
+    yield
+    with open(_TIMES, "a") as f:
+        f.write(f"{item.nodeid} {time.perf_counter() - wall:.3f} {time.process_time() - cpu:.3f}\n")

@@ -8,7 +8,6 @@ exist, time steps beyond a fast mode's stability limit, bad outputs, and non-fin
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -18,6 +17,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import BUMP, ROOT, edited
 
 from hpsjax.cli import main
 from hpsjax.config import ConfigError, load_config
@@ -27,19 +27,7 @@ from hpsjax.simulation import Excitation, simulate
 from hpsjax.strut import Strut
 from hpsjax.vehicle import QuarterCar
 
-ROOT = Path(__file__).resolve().parents[1]
-BUMP = (ROOT / "configs" / "bump.toml").read_text()
 MAX_MESSAGE = 400  # characters: "one short line"
-
-
-def edited(text: str, section: str, **changes) -> str:
-    """`text` with keys of `[section]` replaced, added (value given) or removed (value None)."""
-    lines = text.splitlines()
-    start = lines.index(f"[{section}]")
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("[")), len(lines))
-    body = [line for line in lines[start + 1 : end] if not any(re.match(rf"{key}\s*=", line) for key in changes)]
-    body += [f"{key} = {value}" for key, value in changes.items() if value is not None]
-    return "\n".join(lines[: start + 1] + body + lines[end:]) + "\n"
 
 
 def road(**changes) -> str:

@@ -15,6 +15,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import BUMP, CONFIGS, ROOT, edited
 
 import hpsjax
 from hpsjax import config, road
@@ -24,12 +25,10 @@ from hpsjax.config.load import history_floats_per_step
 from hpsjax.config.reference import REFERENCE_PATH, reference_page
 from hpsjax.config.runner import check_trajectory
 from hpsjax.gas import GasModel
-from hpsjax.simulation import Excitation, simulate, summary_metrics
+from hpsjax.simulation import Excitation, make_setup, simulate, summary_metrics
 from hpsjax.strut import Strut
 from hpsjax.vehicle import QuarterCar
 
-ROOT = Path(__file__).resolve().parents[1]
-CONFIGS = ROOT / "configs"
 EXAMPLES = ["bump", "csv", "sine", "iso8608_quarter_car", "roll_plane_dlc"]
 REQUIRED_METRICS = [
     "max_compression",
@@ -41,17 +40,6 @@ REQUIRED_METRICS = [
     "min_tyre_force",
 ]
 ROLL_METRICS = ["rms_roll_angle", "peak_roll_angle"]
-BUMP = (CONFIGS / "bump.toml").read_text()
-
-
-def edited(text: str, section: str, **changes) -> str:
-    """`text` with keys of `[section]` replaced, added (value given) or removed (value None)."""
-    lines = text.splitlines()
-    start = lines.index(f"[{section}]")
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("[")), len(lines))
-    body = [line for line in lines[start + 1 : end] if not any(re.match(rf"{key}\s*=", line) for key in changes)]
-    body += [f"{key} = {value}" for key, value in changes.items() if value is not None]
-    return "\n".join(lines[: start + 1] + body + lines[end:]) + "\n"
 
 
 def write(tmp_path: Path, text: str, name: str = "run.toml") -> Path:
@@ -497,3 +485,49 @@ def test_plot_without_matplotlib_fails_before_the_run_and_the_core_runs(tmp_path
     )
     assert ran.returncode == 0, ran.stderr
     assert json.loads(out.read_text())["metrics"]
+
+
+def test_levelled_single_accumulator_strut_round_trips_through_its_toml_table(tmp_path):
+    """Every static choice of a strut (levelling, topology, valve law, tau scaling) is a `[strut]` key, so a
+    design's TOML table runs as the design did, also away from the nominal load (where levelling matters)."""
+    import tomllib
+
+    from hpsjax import design
+
+    strut = Strut(
+        accumulator_volumes=(0.18e-3, 0.3e-3),
+        levelling=True,
+        accumulators=1,
+        valve_law="quadratic",
+        thermal_time_constant_reference_volume=0.2e-3,
+        gas=GasModel("bwr-ee"),
+    )
+    text = design.strut_toml(strut)
+    table = tomllib.loads(text)["strut"]
+    assert table["levelling"] is True and table["accumulators"] == 1 and table["valve_law"] == "quadratic"
+    run_text = edited(BUMP, "vehicle", sprung_mass="700.0", nominal_sprung_mass="600.0")
+    start = run_text.index("[strut]")
+    end = run_text.index("\n[", start)
+    path = write(tmp_path, run_text[:start] + text + run_text[end:])
+    spec = load_config(path)
+    assert design.strut_table(spec.strut) == design.strut_table(strut)
+    a = simulate(spec.vehicle, spec.strut, spec.excitation, spec.dt, outputs=("compression", "gas_pressure"))
+    b = simulate(spec.vehicle, strut, spec.excitation, spec.dt, outputs=("compression", "gas_pressure"))
+    np.testing.assert_array_equal(np.asarray(a.history["gas_pressure"]), np.asarray(b.history["gas_pressure"]))
+    # levelling kept: 100 kg above the nominal load the strut still sits at its nominal position
+    offset = lambda s: float(np.ravel(make_setup(spec.vehicle, s).charge.static_offset)[0])  # noqa: E731
+    assert offset(spec.strut) == 0.0
+    assert offset(strut.replace(levelling=False)) > 1e-3
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("levelling", "1", "[strut] levelling = 1: expected true or false"),
+        ("accumulators", "3", "[strut] accumulators = 3 is outside the allowed range [1, 2]"),
+        ("valve_law", '"cubic"', "[strut] valve_law = \"cubic\": expected one of 'linear', 'quadratic'"),
+    ],
+)
+def test_static_strut_keys_are_checked(tmp_path, key, value, message):
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_config(write(tmp_path, edited(BUMP, "strut", **{key: value})))

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from jax.test_util import check_grads
+from helpers import central_difference
 from scipy.integrate import quad
 
 from hpsjax.gas import GAS_CONSTANT, GasModel
@@ -170,16 +171,6 @@ def test_orifice_damper_equals_c_at_the_reference_velocity(damper):
     slow, fast = damping_force(strut, [0.0, 0.0, 0.0], np.array([3e6, 3e6]), np.array([0.04, 4.0]))
     assert slow / 0.04 < 0.8 * damper
     assert 1.2 * damper < fast / 4.0 < 2.0 * damper
-
-
-def central_difference(f, x, step):
-    x = np.asarray(x, dtype=float)
-    grad = np.zeros_like(x)
-    for i in range(x.size):
-        e = np.zeros_like(x)
-        e.flat[i] = step.flat[i]
-        grad.flat[i] = (f(x + e) - f(x - e)) / (2 * step.flat[i])
-    return grad
 
 
 @jax.jit

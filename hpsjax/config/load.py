@@ -251,7 +251,9 @@ def _check_charge(vehicle, vehicle_values: dict, strut: Strut, strut_values: dic
         corner = setup.corner_strut
         area = np.asarray(corner.piston_area, dtype=float)
         stroke = area * np.maximum(np.asarray(corner.bump_travel, dtype=float) - offset, 0.0)
-        closed = np.asarray(corner.valve3_open, dtype=float) == 0.0
+        closed = (np.asarray(corner.valve3_open, dtype=float) == 0.0) | np.asarray(
+            [axle.strut.single_accumulator for axle in full_vehicle.axle_setups(setup) for _ in range(2)]
+        )
         available = np.where(closed, volumes[:, 0], np.sum(volumes, axis=-1))
         if np.any(available <= stroke):
             i = int(np.argmin(available - stroke))
@@ -276,11 +278,12 @@ def _check_charge(vehicle, vehicle_values: dict, strut: Strut, strut_values: dic
     except ValueError as error:
         raise ConfigError(f"{load}: {error}") from None
     stroke = strut.piston_area * np.maximum(strut.bump_travel - offset, 0.0)
-    closed = strut.valve3_open == 0.0
+    closed = strut.valve3_open == 0.0 or strut.single_accumulator
     available = volumes[:, 0] if closed else np.sum(volumes, axis=-1)
     if np.any(available <= stroke):
         i = int(np.argmin(available - stroke))
-        what = "with valve3_open = false accumulator 1 alone holds" if closed else "the two accumulators together hold"
+        alone = "accumulators = 1" if strut.single_accumulator else "valve3_open = false"
+        what = f"with {alone} accumulator 1 alone holds" if closed else "the two accumulators together hold"
         raise ConfigError(
             f"[strut] accumulator_volumes = {literal(list(strut_values['accumulator_volumes']))}: {what} "
             f"{available[i]:.4g} m^3 of gas at the static load, not more than the volume "

@@ -49,6 +49,8 @@ def _default_text(option: Option) -> str:
     opening = option.kind in ("opening", "openings")
     if isinstance(value, tuple):
         return "`[" + ", ".join(_number_text(v, opening) for v in value) + "]`"
+    if isinstance(value, bool):
+        return "`true`" if value else "`false`"
     if isinstance(value, str):
         return f"`{json.dumps(value)}`"
     if isinstance(value, float):

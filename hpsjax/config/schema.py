@@ -29,7 +29,7 @@ from hpsjax.gas import GAS_MODELS, GasModel
 from hpsjax.design.study import GRADIENT_MODES
 from hpsjax.manoeuvre import DEFAULT_DLC_SPEED, double_lane_change
 from hpsjax.simulation import METRIC_UNITS
-from hpsjax.strut import DAMPER_LAWS, Strut
+from hpsjax.strut import DAMPER_LAWS, VALVE_LAWS, Strut
 from hpsjax.vehicle import QuarterCar, RollPlane
 
 REQUIRED = "required"  # marker default of a key that must be given
@@ -38,7 +38,7 @@ TRACKS = ("both", "left", "right")
 MANOEUVRE_KINDS = ("double-lane-change",)
 MAX_STEPS = 5_000_000  # default [solver] max_steps: 2500 s at dt = 0.5 ms
 MAX_MEMORY = 4.0 * 2**30  # bytes, default [solver] max_memory
-KIND_NAMES = ("number", "pair", "axle", "opening", "openings", "choice", "integer", "path", "variables")
+KIND_NAMES = ("number", "pair", "axle", "opening", "openings", "choice", "integer", "boolean", "path", "variables")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +47,7 @@ class Option:
 
     kind: "number", "pair" (list of 2 numbers), "axle" (a number, or [front, rear]), "opening" (true/false or
     a number in [0, 1]), "openings" (list
-    of 2 openings), "choice" (a string from `choices`), "integer" or "path" (a file name).
+    of 2 openings), "choice" (a string from `choices`), "integer", "boolean" (true/false) or "path" (a file name).
     default: a value, `None` (documented in `default_text`), or `REQUIRED`.
     lower, upper: the allowed range of a number (of each entry of a pair; of an integer), `None` for unbounded;
     `lower_inclusive`, `upper_inclusive` say whether the ends are allowed.
@@ -620,6 +620,33 @@ SECTIONS: dict[str, tuple[Option, ...]] = {
             choices=DAMPER_LAWS,
         ),
         Option(
+            "valve_law",
+            "choice",
+            "-",
+            _field_default(Strut, "valve_law"),
+            "conductance of a valve against its opening s: `linear` (s) or `quadratic` (s², an orifice's area law)",
+            choices=VALVE_LAWS,
+        ),
+        Option(
+            "accumulators",
+            "integer",
+            "-",
+            _field_default(Strut, "accumulators"),
+            "topology: 2, the 4S4 network with valve 3; 1, valve 3 permanently closed and accumulator 2 isolated "
+            "at its static charge",
+            lower=1,
+            upper=2,
+            lower_inclusive=True,
+        ),
+        Option(
+            "levelling",
+            "boolean",
+            "-",
+            _field_default(Strut, "levelling"),
+            "ride-height levelling: oil added or removed at rest so that the strut sits at its nominal static "
+            "position at any load (the gas charges stay fixed)",
+        ),
+        Option(
             "orifice_reference_velocity",
             "number",
             "m/s",
@@ -1016,6 +1043,10 @@ def read_value(section: str, option: Option, value: Any) -> Any:
             raise ConfigError(f"{where}: expected an integer")
         if not option.inside(value):
             raise ConfigError(f"{where} is outside the allowed range {option.range_text()}")
+        return value
+    if kind == "boolean":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false")
         return value
     if kind == "variables":
         return _variables(section, option, value, where)

@@ -47,6 +47,7 @@ _UNITS = {
     "thermal_time_constant": "s",
     "ambient_temperature": "K",
     "polytropic_exponent": "-",
+    "thermal_time_constant_reference_volume": "m^3",
 }
 
 
@@ -58,6 +59,11 @@ def strut_table(strut: Strut) -> dict:
     for key in _NUMBERS[1:]:
         table[key] = float(np.asarray(getattr(strut, key)))
     table["damper_law"] = strut.damper_law
+    table["valve_law"] = strut.valve_law
+    table["accumulators"] = int(strut.accumulators)
+    table["levelling"] = bool(strut.levelling)
+    if strut.thermal_time_constant_reference_volume is not None:
+        table["thermal_time_constant_reference_volume"] = float(strut.thermal_time_constant_reference_volume)
     table["thermal_time_constant"] = float(strut.gas.thermal_time_constant)
     table["ambient_temperature"] = float(strut.gas.ambient_temperature)
     if strut.gas.polytropic_exponent is not None:
@@ -72,6 +78,8 @@ def _toml_value(value) -> str:
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, int):
+        return str(value)
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"cannot write the non-finite value {value!r} to TOML")
