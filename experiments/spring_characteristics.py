@@ -19,7 +19,7 @@ import jax
 import numpy as np
 
 from hpsjax import spring as sp
-from hpsjax.gas import GasModel, ideal_gamma
+from hpsjax.gas import GasModel, ideal_gamma, polytropic_spring_rate
 
 MELLER_EXPONENT = 1.35
 PROCESSES = {"isothermal": sp.isothermal_force, "adiabatic": sp.adiabatic_force}
@@ -111,7 +111,7 @@ def main(argv=None) -> int:
                 color=colours[r["equation_of_state"]],
                 label=f"{r['equation_of_state']}, {r['process']}",
             )
-        meller = np.asarray(MELLER_EXPONENT * static_pressures * base.piston_area**2 / base.static_volume)
+        meller = polytropic_spring_rate(MELLER_EXPONENT, static_pressures, base.static_volume, base.piston_area)
         ax_k.plot(1e-6 * static_pressures, 1e-3 * meller, ":", color="k", label="Meller, n = 1.35")
         ax_f.axvline(0, color="0.6", lw=0.5)
         ax_f.set(

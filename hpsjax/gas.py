@@ -28,6 +28,7 @@ import jax.numpy as jnp
 from hpsjax import _pytree
 from hpsjax import reference_nitrogen as _span
 from hpsjax._checks import check_choice, check_positive, check_range
+from hpsjax._newton import newton_root
 
 MOLAR_MASS = 28.0134  # kg/kmol, nitrogen (Span et al. 2000)
 UNIVERSAL_GAS_CONSTANT = 8314.462618  # J/(kmol K), CODATA 2018
@@ -350,20 +351,6 @@ def _entropy_from_helmholtz(helmholtz, T, v):
     return -dadt
 
 
-def _newton_in_log(residual, log_x0, iterations: int):
-    """Root of residual(log x) by `iterations` Newton steps from log_x0, differentiable by the implicit-function
-    theorem (`jax.lax.custom_root`): the one Newton solve of the gas module (specific volume, isentrope)."""
-
-    def newton(f, start):
-        def body(_, log_x):
-            r, dr = jax.jvp(f, (log_x,), (jnp.ones_like(log_x),))
-            return log_x - r / dr
-
-        return jax.lax.fori_loop(0, iterations, body, start)
-
-    return jax.lax.custom_root(residual, log_x0, newton, lambda g, y: y / g(jnp.ones_like(y)))
-
-
 def _specific_volume_at(pressure, T, P):
     """Specific volume with pressure(T, v) = P, by Newton iteration in log v from the ideal-gas guess.
 
@@ -371,7 +358,7 @@ def _specific_volume_at(pressure, T, P):
     monotone above the critical temperature (126.2 K), and ln P is nearly linear in ln v, so 40 Newton steps from
     v = R T/P converge to rounding.
     """
-    log_v = _newton_in_log(lambda log_v: jnp.log(pressure(T, jnp.exp(log_v)) / P), jnp.log(GAS_CONSTANT * T / P), 40)
+    log_v = newton_root(lambda log_v: jnp.log(pressure(T, jnp.exp(log_v)) / P), jnp.log(GAS_CONSTANT * T / P), 40)
     return jnp.exp(log_v)
 
 
@@ -860,6 +847,22 @@ def gas_model(name: str, **parameters) -> GasModel:
     return GasModel(name=name, **parameters)
 
 
+def polytropic_spring_rate(exponent, pressure, volume, piston_area):
+    """Linearised rate of a gas spring under a piston, k = n p A^2 / V, N/m.
+
+    From p V^n = const: dp/dx = n p A / V for a compression x that sweeps A x out of the gas volume V, and the
+    force p A gives k = n p A^2/V (Meller 1987; Els 2006, Eq. 2-2). n = 1 isothermal, c_p/c_v (1.40) adiabatic
+    ideal gas; the real gas's isentropic rate is `isentrope`'s slope instead.
+
+    Args:
+        exponent: polytropic exponent n (-).
+        pressure: absolute gas pressure p, Pa.
+        volume: gas volume V, m^3.
+        piston_area: piston area A, m^2.
+    """
+    return exponent * pressure * piston_area**2 / volume
+
+
 def isentrope(model: GasModel, pressure, temperature, volume_ratio):
     """End state of a fast compression of a gas charge by the volume ratio V1/V2, in the model's own law.
 
@@ -898,7 +901,7 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
         s_start = eos.entropy(model, t_start, v_start)
         # start from the ideal gas with constant gamma at T1; ds/dT = c_v/T > 0 makes the root unique
         log_t0 = jnp.log(t_start) + (ideal_gamma(t_start) - 1.0) * jnp.log(r)
-        log_t = _newton_in_log(lambda log_t: eos.entropy(model, jnp.exp(log_t), v_end) - s_start, log_t0, 30)
+        log_t = newton_root(lambda log_t: eos.entropy(model, jnp.exp(log_t), v_end) - s_start, log_t0, 30)
         t_end = jnp.exp(log_t)
         return eos.pressure(model, t_end, v_end), t_end
 
@@ -927,6 +930,7 @@ __all__ = [
     "ideal_gamma",
     "ideal_pressure",
     "isentrope",
+    "polytropic_spring_rate",
     "reference_cp",
     "reference_cv",
     "reference_dpdt",

@@ -27,6 +27,7 @@ import numpy as np
 from hpsjax import full_vehicle, metrics
 from hpsjax._checks import check_positive, check_range, is_concrete
 from hpsjax.full_vehicle import FullExcitation, FullSetup, FullVehicle
+from hpsjax.gas import polytropic_spring_rate
 from hpsjax.integrate import rk4_step
 from hpsjax.strut import (
     Charge,
@@ -345,10 +346,12 @@ def _check_fast_modes(setup: Setup, dt: float) -> None:
                 f"{_RK4_REAL_LIMIT} times that. Reduce dt, or raise thermal_time_constant"
             )
     gas_stiffness = np.max(
-        _ADIABATIC_EXPONENT
-        * np.asarray(ch.static_pressure)
-        * strut.piston_area**2
-        / np.asarray(ch.static_volumes)[..., 0]
+        polytropic_spring_rate(
+            _ADIABATIC_EXPONENT,
+            np.asarray(ch.static_pressure),
+            np.asarray(ch.static_volumes)[..., 0],
+            np.asarray(strut.piston_area),
+        )
     )
     stiffness = float(np.max(vehicle.tyre_stiffness) + np.max(strut.bump_stop_stiffness) + gas_stiffness)
     omega = float(np.sqrt(stiffness / np.min(vehicle.unsprung_mass)))

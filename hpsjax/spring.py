@@ -218,7 +218,7 @@ def secant_stiffness(force: ForceFunction, spring: GasSpring, displacement, offs
 
 def meller_rate(spring: GasSpring, exponent=1.35):
     """Meller's (1987) static gas-spring rate c = n p A^2 / V (Els 2006, Eq. 2-2), N/m, p the absolute P_s."""
-    return exponent * spring.static_pressure * spring.piston_area**2 / spring.static_volume
+    return _gas.polytropic_spring_rate(exponent, spring.static_pressure, spring.static_volume, spring.piston_area)
 
 
 @jax.jit

@@ -48,6 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax._checks import check_choice, check_positive, check_range, check_unit_interval, is_concrete
+from hpsjax._newton import newton_root
 from hpsjax._pytree import parameters
 from hpsjax.gas import STANDARD_ATMOSPHERE, GasModel
 
@@ -392,14 +393,7 @@ def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
         def residual(dp_d):
             return damper_flow(1, dp_d) - g3 * (dp_total - dp_d)
 
-        def solve(f, x0):
-            def body(_, x):
-                r, dr = jax.jvp(f, (x,), (jnp.ones_like(x),))
-                return x - r / dr
-
-            return jax.lax.fori_loop(0, 30, body, x0)
-
-        dp_d = jax.lax.custom_root(residual, dp_total * 0.5, solve, lambda g, y: y / g(jnp.ones_like(y)))
+        dp_d = newton_root(residual, dp_total * 0.5, 30)
         return g3 * (dp_total - dp_d)
 
     single = strut.single_accumulator
@@ -409,18 +403,11 @@ def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
             return damper_flow(0, pc - p1) - displaced_flow
         return damper_flow(0, pc - p1) + branch2_flow(pc - p2) - displaced_flow
 
-    def solve(f, x0):
-        def body(_, x):
-            r, dr = jax.jvp(f, (x,), (jnp.ones_like(x),))
-            return x - r / dr
-
-        return jax.lax.fori_loop(0, 40, body, x0)
-
     # linear estimate with the bleed conductances as the starting point
     g1, g2d, _ = _branch_conductances(strut, valves)
     g2 = _series(g3, g2d)
     pc0 = (displaced_flow + g1 * p1 + g2 * p2) / (g1 + g2)
-    pc = jax.lax.custom_root(residual, pc0, solve, lambda g, y: y / g(jnp.ones_like(y)))
+    pc = newton_root(residual, pc0, 40)
     q2 = jnp.zeros_like(pc) if single else branch2_flow(pc - p2)
     return pc, jnp.stack([damper_flow(0, pc - p1), q2], axis=-1)
 
