@@ -54,7 +54,7 @@ def pytest_collection_modifyitems(config, items):
 
 # `HPSJAX_TEST_TIMES=FILE pytest ...` appends one line per test, "nodeid wall_s cpu_s", so that the slow list can be
 # revised on a shared machine: the process CPU time of a test is what its wall time would be on a quiet one
-# (within the few multi-threaded XLA kernels), whatever else the machine runs.
+# (within the few multi-threaded XLA kernels), whatever else the machine runs; subprocesses included.
 _TIMES = os.environ.get("HPSJAX_TEST_TIMES")
 
 
@@ -63,7 +63,13 @@ def pytest_runtest_protocol(item, nextitem):
     if not _TIMES:
         yield
         return
-    wall, cpu = time.perf_counter(), time.process_time()
+    wall, cpu = time.perf_counter(), _cpu_time()
     yield
     with open(_TIMES, "a") as f:
-        f.write(f"{item.nodeid} {time.perf_counter() - wall:.3f} {time.process_time() - cpu:.3f}\n")
+        f.write(f"{item.nodeid} {time.perf_counter() - wall:.3f} {_cpu_time() - cpu:.3f}\n")
+
+
+def _cpu_time() -> float:
+    """CPU seconds of this process and of its finished children (the CLI and script tests run subprocesses)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system

@@ -4,6 +4,7 @@ reference isentrope, the energy equation integrated by SciPy, closed forms and f
 import jax
 import numpy as np
 import pytest
+from helpers import central_difference
 from scipy.integrate import quad, solve_ivp
 
 from hpsjax.gas import GAS_CONSTANT, GasModel, bwr_cv, bwr_dpdt, ideal_cv, isentrope
@@ -67,16 +68,10 @@ def test_isentrope_gradients_match_central_differences():
     def f(p, t, r):
         return state(p, t, r)[0]
 
-    args = (P1, T1, 2.0)
-    grads = jax.jit(jax.grad(f, argnums=(0, 1, 2)))(*args)
-    for i, g in enumerate(grads):
-        h = args[i] * 1e-6
-        up = list(args)
-        down = list(args)
-        up[i] += h
-        down[i] -= h
-        fd = (float(f(*up)) - float(f(*down))) / (2 * h)
-        assert abs(float(g) / fd - 1) < 1e-6
+    args = np.array([P1, T1, 2.0])
+    grads = np.array(jax.jit(jax.grad(f, argnums=(0, 1, 2)))(*args))
+    fd = central_difference(lambda x: float(f(*x)), args, 1e-6 * args)
+    np.testing.assert_allclose(grads, fd, rtol=1e-6)
 
 
 def test_isentrope_rejects_bad_input():

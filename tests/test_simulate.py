@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import central_difference
 from jax.flatten_util import ravel_pytree
 from scipy.integrate import solve_ivp
 from scipy.special import erf
@@ -394,11 +395,7 @@ def test_metric_gradients_match_finite_differences():
     assert float(m["min_tyre_force"]) > 0  # and the tyre stays on the road
     jacobian = np.asarray(jax.jit(jax.jacfwd(lambda p: gradient_metrics(p)[0]))(jnp.asarray(P0)))
     forward = jax.jit(lambda p: gradient_metrics(p)[0])
-    fd = np.zeros_like(jacobian)
-    for i, step in enumerate(1e-5 * P0):
-        e = np.zeros_like(P0)
-        e[i] = step
-        fd[:, i] = (np.asarray(forward(jnp.asarray(P0 + e))) - np.asarray(forward(jnp.asarray(P0 - e)))) / (2 * step)
+    fd = central_difference(lambda p: forward(jnp.asarray(p)), P0, 1e-5 * P0)
     relative = np.abs(jacobian - fd) / np.abs(fd)
     assert np.all(np.abs(fd) * P0 > 1e-4 * np.asarray(values)[:, None])  # every sensitivity is resolvable
     assert np.max(relative) < 1e-5, dict(zip(PARAMETER_NAMES, relative.max(axis=0)))
