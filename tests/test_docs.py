@@ -218,3 +218,11 @@ def test_getting_started_repeats_the_readme_quick_start():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     block = readme.split("## Quick start", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
     assert block in (ROOT / "docs" / "getting-started.md").read_text(encoding="utf-8")
+
+
+def test_the_readme_worked_example_is_the_script():
+    """The README shows optimise/worked_example.py (which a slow test runs): its code block is the script's."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = readme.split("## Your own vehicle: a worked example", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    script = (ROOT / "optimise" / "worked_example.py").read_text(encoding="utf-8")
+    assert len(block.splitlines()) > 20 and block in script, "README's worked example differs from the script"
