@@ -89,6 +89,21 @@ class PreviewDriver:
         return init_state(self)
 
 
+def obstacle_avoidance_driver() -> PreviewDriver:
+    """The preview driver tuned for the ISO 3888-2 obstacle avoidance on the Defender preset: preview 0.7 s, gain
+    1.3, lag 0.1 s (the other parameters the defaults).
+
+    Chosen from a scan over preview time (0.5-1.0 s), gain (0.8-1.6) and lag (0.05, 0.1 s) with
+    `hpsjax.defender_110()` in the handling setting (valve 3 closed) at 10-20 m/s (`python
+    experiments/obstacle_avoidance.py`, docs/models/tyres-and-driver.md): it is the one setting that drives the
+    course without a cone strike at 10, 12.5, 13 and 13.5 m/s; none of the scan drives it cleanly at 14 m/s or
+    faster. The default driver (preview 0.85 s) strikes one cone from 10 to 13.5 m/s there. The shorter preview
+    follows the course's 3.5 m offset within 13.5 m more tightly; on the ISO 3888-1 course the default's longer
+    preview is the steadier one.
+    """
+    return PreviewDriver(preview_time=0.7, gain=1.3, lag_time=0.1)
+
+
 def init_state(driver: PreviewDriver) -> jax.Array:
     """The driver's initial state, the road-wheel angle δ = 0 rad (a scalar)."""
     del driver
@@ -160,4 +175,12 @@ def steering_wheel_angle(driver: PreviewDriver, road_wheel_angle) -> jax.Array:
     return driver.steering_ratio * road_wheel_angle
 
 
-__all__ = ["PreviewDriver", "init_state", "predicted_point", "state_rate", "steering_angle", "steering_wheel_angle"]
+__all__ = [
+    "PreviewDriver",
+    "init_state",
+    "obstacle_avoidance_driver",
+    "predicted_point",
+    "state_rate",
+    "steering_angle",
+    "steering_wheel_angle",
+]

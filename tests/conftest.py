@@ -82,6 +82,7 @@ SLOW = (
     "tests/test_full_vehicle.py::test_energy_balance",
     "tests/test_full_vehicle.py::test_finite_difference_gradients_through_contact_and_lift_off",
     "tests/test_full_vehicle.py::test_iso4138_rising_speed_circle_against_bicycle_model",
+    "tests/test_full_vehicle.py::test_obstacle_avoidance_clean_with_the_tuned_driver",
     "tests/test_full_vehicle.py::test_planar_kinematics_large_yaw",
     "tests/test_full_vehicle.py::test_steady_state_cornering_against_bicycle_model_and_roll_closed_form",
     "tests/test_full_vehicle.py::test_vmap_over_loads_equals_loop",

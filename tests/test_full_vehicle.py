@@ -421,6 +421,35 @@ def test_driven_double_lane_change_and_its_energy_balance():
     assert abs(residual) < 1e-4 * dissipated, (residual, dissipated)
 
 
+def test_obstacle_avoidance_clean_with_the_tuned_driver():
+    """ISO 3888-2 on the Defender preset in the handling setting (valve 3 closed) at 13.5 m/s (48.6 km/h, the
+    largest speed of the scan in experiments/obstacle_avoidance.py that it drives without a strike): the tuned
+    driver (`driver.obstacle_avoidance_driver`) strikes no cone and stays inside the lanes; the default driver
+    strikes one. Both in one vmapped run."""
+    from hpsjax.driver import PreviewDriver, obstacle_avoidance_driver
+    from hpsjax.manoeuvre import obstacle_avoidance_course
+
+    vehicle, strut = fv.defender_110()
+    strut = strut.replace(valve3_open=0.0)
+    course = obstacle_avoidance_course()
+    speed = 13.5
+    n = round((10.0 + course.course_length + 10.0) / speed / DT)
+    drivers = jax.tree_util.tree_map(lambda *x: jnp.array(x), obstacle_avoidance_driver(), PreviewDriver())
+
+    def one(driver):
+        ex = fv.road_excitation(vehicle, DT, n, speed, driver=driver, path=course.path, start=(-10.0, 0.0, 0.0))
+        tr = sim.simulate(vehicle, strut, ex, DT, outputs=("planar_position", "body_position"))
+        return fv.course_metrics(tr, course, vehicle_length=fv.DEFENDER_LENGTH)
+
+    result = jax.device_get(jax.jit(jax.vmap(one))(drivers))
+    print({k: np.asarray(v).tolist() for k, v in result.items()})
+    tuned, default = (int(c) for c in result["cone_strikes"])
+    assert tuned == 0 and float(result["max_lane_violation"][0]) == 0.0
+    assert float(result["max_path_deviation"][0]) < 0.75
+    assert float(result["peak_roll_on_course"][0]) > np.radians(3.0)  # a severe manoeuvre: the body rolls
+    assert default >= 1
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # SciPy Radau on the same equations written separately: Newton-Euler in axle heave/roll coordinates
 
