@@ -131,6 +131,8 @@ class Measurements(NamedTuple):
     time: s. vertical_acceleration: body heave acceleration, m/s^2. lateral_acceleration: m/s^2.
     roll_rate: rad/s (0 for the quarter car). travel: strut compressions, m, shape (W,).
     travel_velocity: m/s, shape (W,).
+    steering_angle: the front wheels' road-wheel angle, rad (positive left; the full vehicle's open-loop steer plus
+    the driver's), or `None` for the models without steering.
     """
 
     time: jax.Array
@@ -139,6 +141,7 @@ class Measurements(NamedTuple):
     roll_rate: jax.Array
     travel: jax.Array
     travel_velocity: jax.Array
+    steering_angle: jax.Array | None = None
 
 
 Controller = Callable[[Measurements, Any, Any], tuple[jax.Array, Any]]
@@ -437,6 +440,7 @@ def _simulate(
             roll_rate=roll_rate,
             travel=out["compression"],
             travel_velocity=out["compression_rate"],
+            steering_angle=out.get("steering_angle"),
         )
         commands, c_state = controller(meas, c_state, controller_params)
         k1 = layout.pack(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
