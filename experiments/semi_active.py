@@ -1,41 +1,54 @@
 """Semi-active 4S4 control on ride-and-handling runs: passive settings, the 4S4 switching rule, skyhook, ...
 
-Scenario (`hpsjax.control.scenario`): the Defender-like roll-plane half car with the 4S4 design (accumulator 1 and
-damper 1 from the handling study, accumulator 2 and damper 2 from the ride study; `--design JSON` from
-optimise/design_4s4.py, else `hpsjax.control.DEFAULT_DESIGN`) drives at 45 km/h over correlated left/right
-ISO 8608 class C tracks; in the middle of the run it drives an ISO 3888-1 double lane change (path peak
-6.3 m/s^2). The driver steers the path's kinematic steer angle; the body's lateral acceleration follows it through
-a first-order lateral response (tau_y = 0.2 s, `hpsjax.control.LATERAL_RESPONSE_TIME_CONSTANT`). Ride: Wk-weighted
-RMS heave acceleration on the straight parts (outside the course); handling: RMS roll angle on the course. Every
-closed-loop controller sees the same noisy, filtered sensors (`hpsjax.control.SensorModel`: the lateral
-accelerometer is fixed to the body, so it also reads g sin(phi) and the roll acceleration; the steering channel
-reads the steer angle as the lateral acceleration it commands, and its rate).
+Roll plane (default; `hpsjax.control.scenario`): the Defender-like roll-plane half car with the 4S4 design
+(`--design JSON` from optimise/design_4s4.py, else `hpsjax.control.DEFAULT_DESIGN`: accumulator 1 and damper 1
+from the handling study, damper 2 from the ride study, accumulator 2 sized for a roll-stable ride setting) drives
+at 45 km/h over correlated left/right ISO 8608 class C tracks; in the middle of the run it drives an ISO 3888-1
+double lane change (path peak 6.3 m/s^2). The driver steers the path's kinematic steer angle; the body's lateral
+acceleration follows it through a first-order lateral response (tau_y = 0.2 s,
+`hpsjax.control.LATERAL_RESPONSE_TIME_CONSTANT`).
+
+Full vehicle (`--vehicle full`; `hpsjax.control.full_vehicle_scenario`): `hpsjax.full_vehicle.defender_110()`
+on the Belgian paving proxy under its four wheels (rear a wheelbase behind), driven through the ISO 3888-1 course
+by the preview driver; the same controller on all four struts, the steering channel from the measured road-wheel
+angle (V^2 delta/L).
+
+Ride: Wk-weighted RMS heave acceleration on the straight parts (outside the course); handling: RMS roll angle on
+the course. Every closed-loop controller sees the same noisy, filtered sensors (`hpsjax.control.SensorModel`: the
+lateral accelerometer is fixed to the body, so it also reads g sin(phi) and the roll acceleration; the steering
+channel reads the steer angle as the lateral acceleration it commands, and its rate).
 
 Valves: first-order lag tau_v = 40 ms (0 -> 90 % in 92 ms, inside the sources' "less than 100 ms") and the
 quadratic conductance law (`Strut.valve_law`: a 10 % opening passes 1 % of the full-open flow).
 
-Cases: road seeds 1, 2, 3 x axle sprung masses 1050, 1200, 1350 kg (accumulators charged at 1200 kg). The
-switching parameters (upper and lower threshold, hold time, roll-rate, steering and steering-rate gains) are
-optimised with Adam (optax) on the relaxed (sigmoid) rule, with forward-mode gradients through the simulation, for
-J = mean over the TRAINING cases of 0.5 a_w/a_w,ride + 0.5 phi/phi_handling (each case normalised by its own
-passive settings; 1 = the ride setting's comfort and the handling setting's roll at once); the iterate whose
-*hard* rule scores best on the training cases is kept (the vehicle runs the hard rule). Training cases: (seed 1,
-1200 kg), (seed 2, 1050 kg), (seed 3, 1350 kg), one of each seed and load; the other six are held out.
-`strategies` reports the nominal case (seed 1, 1200 kg); `robustness` every case, in the order of `cases`.
+Cases (roll plane): road seeds (`--seeds`, default 1, 2, 3) x axle sprung masses (`--sprung-masses`, default
+1050, 1200, 1350 kg; 1200 kg, the nominal load, is always included); the accumulators are charged at 1200 kg and
+the struts levelled (`Strut.levelling`: the ride height is restored at every load). Training cases: one of each
+seed and each load, (1, 1200), (2, 1350), (3, 1050) for the defaults (`training_labels`); the others are held out.
+Full vehicle: road seeds 1, 2, 3 at the preset's load; seed 1 trains, 2 and 3 are held out.
 
-`--levers` writes the one-at-a-time lever table instead (`levers`): each lever alone on the baseline (50 ms linear
-valves, no steering channel), its rule re-optimised on the nominal case (`--steps`, default 4 there).
+Optimisation (`hpsjax.control.optimise_switching`): the hard rules of `START_GRID` are scored on the training
+cases and the best one starts Adam (optax) on the relaxed (sigmoid) rule, with forward-mode gradients through the
+simulation, over the upper threshold, the lower/upper ratio, the hold time, the roll-rate, steering and
+steering-rate gains, for J = mean over the training cases of 0.5 a_w/a_w,ride + 0.5 phi/phi_handling (each case
+normalised by its own passive settings; 1 = the ride setting's comfort and the handling setting's roll at once);
+the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rule). `strategies` reports the
+nominal case (first seed, 1200 kg; full vehicle: seed 1); `robustness` every case, in the order of `cases`.
+
+`--levers` writes the one-at-a-time lever table instead (`levers`, roll plane): each lever alone on the baseline
+(50 ms linear valves, no steering channel), its rule re-optimised on the nominal case (`--steps`, default 3 there).
 
 Passive compromise curve: constant valve openings blended between the settings, opening o of every valve from 1
 (ride) to 0 (handling).
 
 Usage: python experiments/semi_active.py [--quick] [--json OUT] [--plot DIR] [--design JSON] [--road-class C]
-       [--levers]
+       [--vehicle roll-plane|full] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350] [--steps N] [--levers]
 """
 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import sys
 import time
 
@@ -43,29 +56,36 @@ import _common
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from hpsjax import control
 from hpsjax._progress import Progress
-from hpsjax.simulation import simulate
+from hpsjax.simulation import Trajectory, simulate
 
 METRICS = ("wk_rms_sprung_acceleration", "rms_roll_angle")
+#: The hand rule: the best of `START_GRID` on the training cases (quick run, 32 mm strut); it starts Adam unless
+#: the grid finds a better one.
 INITIAL_RULE = control.SwitchingRule(
-    upper_threshold=0.8,
-    lower_threshold=0.56,
+    upper_threshold=1.5,
+    lower_threshold=0.75,
     hold_time=0.5,
     roll_rate_gain=0.05,
-    steering_gain=2.0,
+    steering_gain=1.0,
     steering_rate_gain=0.02,
     sharpness=100.0,
 )
-#: scales of the gains: k = scale * softplus(u)
-GAIN_SCALES = {"roll_rate_gain": 1.0, "steering_gain": 1.0, "steering_rate_gain": 0.1}
+#: The hard rules scored before Adam (every combination, with INITIAL_RULE's roll-rate and steering-rate gains):
+#: the best one on the training cases is the optimiser's start.
+START_GRID = {
+    "upper_threshold": (0.6, 1.0, 1.5, 2.0, 3.0),  # m/s^2
+    "lower_ratio": (0.5, 0.7),
+    "hold_time": (0.3, 0.5, 1.0),  # s
+    "steering_gain": (1.0, 3.0, 10.0),
+}
 SEEDS = (1, 2, 3)
-SPRUNG_MASSES = (1050.0, 1200.0, 1350.0)  # kg per axle; the accumulators are charged at 1200 kg
-TRAINING = ((1, 1200.0), (2, 1050.0), (3, 1350.0))
-NOMINAL = (1, 1200.0)
+SPRUNG_MASSES = (1050.0, 1200.0, 1350.0)  # kg per axle; the accumulators are charged at 1200 kg, levelled
+NOMINAL_MASS = 1200.0
 NOISE_SEED = 2026
+FULL_VEHICLE_SEEDS = (1, 2, 3)  # road seeds of the full vehicle's cases; the first is the training case
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,36 +120,13 @@ LEVERS = {
 
 
 def free_names(setup: Setup) -> tuple[str, ...]:
+    """The switching parameters the optimiser tunes under `setup` (`control.SWITCHING_PARAMETERS`)."""
     names = ["upper_threshold", "lower_ratio", "hold_time"]
     if setup.roll_rate:
         names.append("roll_rate_gain")
     if setup.steering:
         names += ["steering_gain", "steering_rate_gain"]
     return tuple(names)
-
-
-def to_rule(u, base: control.SwitchingRule, setup: Setup) -> control.SwitchingRule:
-    """Unconstrained u -> rule: s_high = exp(u0), s_low = s_high sigmoid(u1), t_hold = exp(u2), gains softplus."""
-    values = dict(zip(free_names(setup), u))
-    upper = jnp.exp(values["upper_threshold"])
-    gains = {k: (GAIN_SCALES[k] * jax.nn.softplus(values[k]) if k in values else 0.0) for k in GAIN_SCALES}
-    return base.replace(
-        upper_threshold=upper,
-        lower_threshold=upper * jax.nn.sigmoid(values["lower_ratio"]),
-        hold_time=jnp.exp(values["hold_time"]),
-        **gains,
-    )
-
-
-def from_rule(rule: control.SwitchingRule, setup: Setup) -> jnp.ndarray:
-    ratio = rule.lower_threshold / rule.upper_threshold
-    values = {
-        "upper_threshold": np.log(rule.upper_threshold),
-        "lower_ratio": np.log(ratio / (1 - ratio)),
-        "hold_time": np.log(rule.hold_time),
-    }
-    values.update({k: np.log(np.expm1(getattr(rule, k) / s)) for k, s in GAIN_SCALES.items() if k in free_names(setup)})
-    return jnp.array([values[k] for k in free_names(setup)])
 
 
 def rule_for(setup: Setup, rule: control.SwitchingRule) -> control.SwitchingRule:
@@ -141,27 +138,23 @@ def rule_for(setup: Setup, rule: control.SwitchingRule) -> control.SwitchingRule
     )
 
 
-def rule_json(rule: control.SwitchingRule) -> dict:
-    return {
-        "upper_threshold_m_s2": float(rule.upper_threshold),
-        "lower_threshold_m_s2": float(rule.lower_threshold),
-        "hold_time_s": float(rule.hold_time),
-        "roll_rate_gain_m_s2_per_rad_s": float(rule.roll_rate_gain),
-        "steering_gain": float(rule.steering_gain),
-        "steering_rate_gain_s": float(rule.steering_rate_gain),
-        "sharpness": float(rule.sharpness),
-    }
+def grid_rules(setup: Setup) -> list[control.SwitchingRule]:
+    """The rules of `START_GRID` (the steering gain only where `setup` has the steering channel)."""
+    gains = START_GRID["steering_gain"] if setup.steering else (0.0,)
+    return [
+        rule_for(setup, INITIAL_RULE.replace(upper_threshold=u, lower_threshold=u * r, hold_time=t, steering_gain=k))
+        for u, r, t, k in itertools.product(
+            START_GRID["upper_threshold"], START_GRID["lower_ratio"], START_GRID["hold_time"], gains
+        )
+    ]
 
 
-def rule_from_json(d: dict) -> control.SwitchingRule:
-    return INITIAL_RULE.replace(
-        upper_threshold=d["upper_threshold_m_s2"],
-        lower_threshold=d["lower_threshold_m_s2"],
-        hold_time=d["hold_time_s"],
-        roll_rate_gain=d["roll_rate_gain_m_s2_per_rad_s"],
-        steering_gain=d["steering_gain"],
-        steering_rate_gain=d["steering_rate_gain_s"],
-    )
+def training_labels(seeds, masses, nominal_mass: float = NOMINAL_MASS) -> list[tuple[int, float]]:
+    """The training cases: one of each seed and each load, the first seed with the nominal load and the following
+    seeds with the following loads (cyclically): (1, 1200), (2, 1350), (3, 1050) for the defaults."""
+    offset = masses.index(nominal_mass)
+    n = max(len(seeds), len(masses))
+    return [(seeds[i % len(seeds)], masses[(i + offset) % len(masses)]) for i in range(n)]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -170,18 +163,33 @@ def rule_from_json(d: dict) -> control.SwitchingRule:
 
 @dataclasses.dataclass(frozen=True)
 class Cases:
-    scenarios: tuple[control.Scenario, ...]
+    scenarios: tuple  # control.Scenario or control.FullVehicleScenario
     labels: tuple[tuple[int, float], ...]  # (road seed, sprung mass in kg)
     params: control.ControllerParameters  # batched over the cases (noise key per case)
 
     @property
-    def first(self) -> control.Scenario:
+    def first(self):
         return self.scenarios[0]
 
     def select(self, labels) -> Cases:
         idx = [self.labels.index(tuple(x)) for x in labels]
         params = jax.tree_util.tree_map(lambda x: x[jnp.asarray(idx)], self.params)
         return Cases(tuple(self.scenarios[i] for i in idx), tuple(self.labels[i] for i in idx), params)
+
+
+def sensors_for(setup: Setup, **changes) -> control.SensorModel:
+    return control.SensorModel(
+        lateral_accelerometer=setup.lateral_accelerometer,
+        lateral_low_pass_time_constant=setup.lateral_low_pass_time_constant,
+        **changes,
+    )
+
+
+def _batched_params(scenarios, sensors_of) -> control.ControllerParameters:
+    per_case = [
+        control.scenario_parameters(sc, seed=NOISE_SEED + i, sensors=sensors_of(sc)) for i, sc in enumerate(scenarios)
+    ]
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *per_case)
 
 
 def make_cases(labels, setup: Setup, *, dt, straight, road_class, design) -> Cases:
@@ -199,23 +207,36 @@ def make_cases(labels, setup: Setup, *, dt, straight, road_class, design) -> Cas
         )
         for seed, mass in labels
     )
-    sensors = control.SensorModel(
-        lateral_accelerometer=setup.lateral_accelerometer,
-        lateral_low_pass_time_constant=setup.lateral_low_pass_time_constant,
-    )
-    per_case = [
-        control.parameters(sc.vehicle, dt, seed=NOISE_SEED + i, sensors=sensors, steering=jnp.asarray(sc.steering))
-        for i, sc in enumerate(scenarios)
-    ]
-    params = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *per_case)
+    params = _batched_params(scenarios, lambda sc: sensors_for(setup))
+    if not setup.steering:
+        params = params.replace(steering=None)
     return Cases(scenarios, tuple((int(s), float(m)) for s, m in labels), params)
+
+
+def make_full_vehicle_cases(seeds, setup: Setup, *, dt, straight) -> Cases:
+    """The full vehicle (`hpsjax.full_vehicle.defender_110`, its own strut with the setup's valves) on road seeds."""
+    scenarios = []
+    for seed in seeds:
+        sc = control.full_vehicle_scenario(dt=dt, straight_time=straight, seed=seed)
+        strut = sc.strut.replace(valve_time_constant=setup.valve_time_constant, valve_law=setup.valve_law)
+        scenarios.append(dataclasses.replace(sc, strut=strut))
+    mass = float(scenarios[0].vehicle.sprung_mass)
+
+    def sensors_of(sc):
+        height = float(sc.vehicle.cg_height - sc.vehicle.roll_axis_height())
+        return sensors_for(setup, accelerometer_height=height)
+
+    params = _batched_params(scenarios, sensors_of)
+    return Cases(tuple(scenarios), tuple((int(s), mass) for s in seeds), params)
 
 
 def _stacked(cases: Cases):
     vehicles = jax.tree_util.tree_map(
         lambda *x: jnp.stack([jnp.asarray(v, dtype=float) for v in x]), *[sc.vehicle for sc in cases.scenarios]
     )
-    excitations = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[sc.excitation for sc in cases.scenarios])
+    excitations = jax.tree_util.tree_map(
+        lambda *x: jnp.stack([jnp.asarray(v, dtype=float) for v in x]), *[sc.excitation for sc in cases.scenarios]
+    )
     return vehicles, excitations
 
 
@@ -270,39 +291,43 @@ def objective_of(metrics_: dict, reference: dict):
     )
 
 
-def optimise_switching(cases: Cases, reference: dict, setup: Setup, steps: int, bar: Progress):
-    """Adam on the relaxed rule's J(u) over `cases`; returns the best iterate by the hard rule's J, the history."""
+def cases_objective(cases: Cases, reference: dict):
+    """`rule -> J` over the cases (the objective of `control.optimise_switching` and of the start grid)."""
     n = len(cases.labels)
+    outputs = ("body_acceleration", "body_position")
 
-    def objective(u, relaxed: bool):
-        rule = to_rule(u, INITIAL_RULE.replace(relaxed=relaxed), setup)
-        return objective_of(run_cases(cases, control.switching, with_rule(cases.params, rule, n))[1], reference)
-
-    # forward mode: a few parameters, and no stored trajectory (the scan has ~1e4 steps)
-    value_and_grad = jax.jit(lambda u: (objective(u, True), jax.jacfwd(lambda v: objective(v, True))(u)))
-    hard_objective = jax.jit(lambda u: objective(u, False))
-    optimiser = optax.adam(0.08)
-    u = from_rule(rule_for(setup, INITIAL_RULE), setup)
-    opt_state = optimiser.init(u)
-    history = []
-    for step in range(steps + 1):
-        j, g = value_and_grad(u)
-        j_hard = float(hard_objective(u))
-        history.append(
-            {
-                "step": step,
-                "relaxed_objective": float(j),
-                "hard_objective": j_hard,
-                "gradient": [float(x) for x in g],
-                **rule_json(to_rule(u, INITIAL_RULE, setup)),
-            }
+    def objective(rule: control.SwitchingRule):
+        return objective_of(
+            run_cases(cases, control.switching, with_rule(cases.params, rule, n), outputs)[1], reference
         )
-        bar.update(note=f"J relaxed {float(j):.4f}, hard {j_hard:.4f}")
-        if step < steps:
-            updates, opt_state = optimiser.update(g, opt_state, u)
-            u = optax.apply_updates(u, updates)
-    best = min(history, key=lambda h: h["hard_objective"])
-    return rule_from_json(best), history, best["step"]
+
+    return objective
+
+
+def best_of_grid(cases: Cases, reference: dict, setup: Setup):
+    """The hard rules of `grid_rules` scored on `cases` (vmapped); (best rule, its J, every J)."""
+    rules = grid_rules(setup)
+    batched = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v, dtype=float) for v in x]), *rules)
+    scores = np.asarray(jax.jit(jax.vmap(cases_objective(cases, reference)))(batched))
+    best = int(np.argmin(scores))
+    return rules[best], float(scores[best]), scores
+
+
+def optimise(cases: Cases, reference: dict, setup: Setup, steps: int, bar: Progress, start=None):
+    """Adam (`control.optimise_switching`) on `cases` from `start` (default the best rule of the start grid)."""
+    grid = None
+    if start is None:
+        start, j, scores = best_of_grid(cases, reference, setup)
+        grid = {"rules": len(scores), "best_hard_objective": j, "best_rule": control.rule_json(start)}
+        bar.update(note=f"start grid: best J {j:.4f}")
+    rule, history, best_step = control.optimise_switching(
+        cases_objective(cases, reference),
+        start,
+        steps,
+        names=free_names(setup),
+        progress=lambda note: bar.update(note=note),
+    )
+    return rule, history, best_step, start, grid
 
 
 def ratios(metrics_: dict, reference: dict) -> dict:
@@ -314,9 +339,9 @@ def ratios(metrics_: dict, reference: dict) -> dict:
     }
 
 
-def compromise_curve(cases: Cases, openings):
+def compromise_curve(cases: Cases, nominal, openings):
     """Passive settings with every valve at opening o (blend fraction 1 - o), nominal case, vmapped."""
-    nominal = cases.select([NOMINAL])
+    nominal = cases.select([nominal])
 
     def one(f):
         return run_cases(
@@ -331,21 +356,24 @@ def compromise_curve(cases: Cases, openings):
 
 
 def lever_table(args, dt, straight, design, steps, bar) -> list[dict]:
-    """Each lever alone on the baseline: its initial rule and its rule re-optimised on the nominal case."""
+    """Each lever alone on the baseline: its start (the best of the start grid) and its rule re-optimised on the
+    nominal case."""
+    nominal = (SEEDS[0], NOMINAL_MASS)
     rows = []
     for name, setup in LEVERS.items():
-        cases = make_cases([NOMINAL], setup, dt=dt, straight=straight, road_class=args.road_class, design=design)
+        cases = make_cases([nominal], setup, dt=dt, straight=straight, road_class=args.road_class, design=design)
         reference = passive_references(cases)
-        rule, _, best_step = optimise_switching(cases, reference, setup, steps, bar)
+        rule, _, best_step, start, _ = optimise(cases, reference, setup, steps, bar)
         row = {
             "lever": name,
             "setup": dataclasses.asdict(setup),
-            "optimised_rule": rule_json(rule),
+            "initial_rule": control.rule_json(start),
+            "optimised_rule": control.rule_json(rule),
             "selected_step": best_step,
             "passive_ride_wk_m_s2": float(reference["ride"][METRICS[0]][0]),
             "passive_handling_roll_rad": float(reference["handling"][METRICS[1]][0]),
         }
-        for label, r in (("initial", rule_for(setup, INITIAL_RULE)), ("optimised", rule)):
+        for label, r in (("initial", start), ("optimised", rule)):
             m = run_cases(cases, control.switching, with_rule(cases.params, r, 1))[1]
             q = ratios(m, reference)
             row[label] = {
@@ -362,12 +390,19 @@ def lever_table(args, dt, straight, design, steps, bar) -> list[dict]:
     return rows
 
 
-def plot(args, sc, histories, results, curve):
+def plot(args, sc, histories, results, curve, prefix):
     fig, axes = _common.figure(nrows=4, width=9.0, height=2.1)
     t = sc.time()
-    ay = np.asarray(sc.excitation.lateral_acceleration)[:-1:2]
-    axes[0].plot(t, np.asarray(sc.steering)[:, 0], "0.6", lw=1, label="steering channel a_delta")
-    axes[0].plot(t, ay, "k", lw=1, label="a_y")
+    full = isinstance(sc, control.FullVehicleScenario)
+    if full:
+        h = histories["4s4-switching"]
+        gain = sc.speed**2 / float(sc.vehicle.wheelbase)
+        axes[0].plot(t, gain * np.asarray(h["steering_angle"]), "0.6", lw=1, label="steering channel V^2 delta/L")
+        axes[0].plot(t, np.asarray(h["lateral_acceleration"]), "k", lw=0.6, label="a_y at the CG (4s4-switching)")
+    else:
+        ay = np.asarray(sc.excitation.lateral_acceleration)[:-1:2]
+        axes[0].plot(t, np.asarray(sc.steering)[:, 0], "0.6", lw=1, label="steering channel a_delta")
+        axes[0].plot(t, ay, "k", lw=1, label="a_y")
     axes[0].set_ylabel("a_y [m/s^2]")
     axes[0].legend(fontsize=7, loc="upper left")
     styles = {"passive-ride": "C0", "passive-handling": "C1", "4s4-switching": "C3", "skyhook": "C2"}
@@ -376,10 +411,10 @@ def plot(args, sc, histories, results, curve):
         axes[1].plot(t, np.degrees(np.asarray(h["body_position"][1])), colour, lw=1, label=name)
         axes[2].plot(t, np.asarray(h["body_acceleration"][0]), colour, lw=0.6, alpha=0.8)
     h = histories["4s4-switching"]
-    axes[3].plot(t, np.asarray(h["valves"][0, 2]), "C3", lw=1.2, label="4s4-switching: valve 3 (left)")
-    axes[3].plot(t, np.asarray(h["valves"][0, 0]), "C3--", lw=0.8, label="4s4-switching: bypass 1 (left)")
+    axes[3].plot(t, np.asarray(h["valves"][0, 2]), "C3", lw=1.2, label="4s4-switching: valve 3 (first strut)")
+    axes[3].plot(t, np.asarray(h["valves"][0, 0]), "C3--", lw=0.8, label="4s4-switching: bypass 1 (first strut)")
     hs = histories["skyhook"]
-    axes[3].plot(t, np.asarray(hs["valves"][0, 0]), "C2", lw=0.4, alpha=0.6, label="skyhook: bypass 1 (left)")
+    axes[3].plot(t, np.asarray(hs["valves"][0, 0]), "C2", lw=0.4, alpha=0.6, label="skyhook: bypass 1 (first strut)")
     axes[1].set_ylabel("roll [deg]")
     axes[2].set_ylabel("heave acc. [m/s^2]")
     axes[3].set_ylabel("valve opening")
@@ -389,13 +424,14 @@ def plot(args, sc, histories, results, curve):
     for ax in axes:
         ax.axvspan(*sc.handling_window, color="0.9", zorder=0)
         ax.grid(alpha=0.3)
+    road = "Belgian paving, four wheel paths" if full else f"ISO 8608 class {sc.road_class}"
+    what = "full vehicle, driven" if full else "roll plane,"
     fig.suptitle(
-        f"Ride and handling run: ISO 8608 class {sc.road_class}, double lane change at "
-        f"{sc.speed * 3.6:.0f} km/h (grey: course)",
+        f"Ride and handling run ({what} double lane change at {sc.speed * 3.6:.0f} km/h; {road}; grey: course)",
         fontsize=9,
     )
     fig.tight_layout()
-    _common.save_figure(fig, args.plot, "semi_active_time_histories")
+    _common.save_figure(fig, args.plot, f"{prefix}_time_histories")
 
     fig, (ax,) = _common.figure(width=6.0, height=4.6)
     ax.plot(
@@ -417,33 +453,65 @@ def plot(args, sc, histories, results, curve):
         )
     ax.set_xlabel("Wk RMS heave acceleration, straight parts [m/s^2]")
     ax.set_ylabel("RMS roll angle, lane change [deg]")
-    ax.set_title("Ride-handling plane (lower left is better)", fontsize=10)
+    ax.set_title(f"Ride-handling plane, {'full vehicle' if full else 'roll plane'} (lower left is better)", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    _common.save_figure(fig, args.plot, "semi_active_ride_handling")
+    _common.save_figure(fig, args.plot, f"{prefix}_ride_handling")
+
+
+def _float_list(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise _common.ExperimentError(f"expected comma-separated numbers, got {text!r}") from None
+    if not values or not all(np.isfinite(values)) or min(values) <= 0:
+        raise _common.ExperimentError(f"expected positive numbers, got {text!r}")
+    return values
 
 
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--design", metavar="JSON", default=None, help="design from optimise/design_4s4.py --json")
-    p.add_argument("--road-class", default="C", help="ISO 8608 road class (default C)")
-    p.add_argument("--steps", type=int, default=None, help="Adam steps (default 8 quick, 20 full)")
+    p.add_argument("--road-class", default="C", help="ISO 8608 road class of the roll plane (default C)")
+    p.add_argument("--steps", type=int, default=None, help="Adam steps (default 8 quick, 12 full)")
     p.add_argument("--levers", action="store_true", help="measure each lever alone instead (nominal case)")
+    p.add_argument("--vehicle", choices=("roll-plane", "full"), default="roll-plane", help="the vehicle model")
+    p.add_argument("--seeds", default=None, help="road seeds, comma-separated (default 1,2,3)")
+    p.add_argument("--sprung-masses", default=None, help="roll plane: axle sprung masses in kg (1050,1200,1350)")
     args = p.parse_args(argv)
     _common.check_outputs(args)
+    if args.steps is not None and args.steps < 0:
+        raise _common.ExperimentError(f"--steps = {args.steps} must be >= 0")
     t0 = time.perf_counter()
     dt, straight = (2e-3, 4.0) if args.quick else (1e-3, 10.0)
-    steps = args.steps if args.steps is not None else (8 if args.quick else 20)
+    steps = args.steps if args.steps is not None else (8 if args.quick else 12)
+    full = args.vehicle == "full"
+    default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
+    seeds = tuple(int(x) for x in _float_list(args.seeds)) if args.seeds else default_seeds
+    masses = _float_list(args.sprung_masses) if args.sprung_masses else SPRUNG_MASSES
     design = control.read_design(args.design)
-    labels = [(s, m) for s in SEEDS for m in SPRUNG_MASSES]
-    cases = make_cases(labels, FINAL, dt=dt, straight=straight, road_class=args.road_class, design=design)
+    if full:
+        labels = None  # set from the cases (the vehicle's own mass)
+        cases = make_full_vehicle_cases(seeds, FINAL, dt=dt, straight=straight)
+        labels = list(cases.labels)
+        training = [labels[0]]
+        nominal = labels[0]
+    else:
+        if NOMINAL_MASS not in masses:
+            masses = (*masses, NOMINAL_MASS)
+        labels = [(s, m) for s in seeds for m in masses]
+        training = training_labels(seeds, masses)
+        nominal = (seeds[0], NOMINAL_MASS)
+        cases = make_cases(labels, FINAL, dt=dt, straight=straight, road_class=args.road_class, design=design)
     n = len(labels)
-    nominal_index = labels.index(NOMINAL)
+    nominal_index = labels.index(nominal)
 
     if args.levers:
-        steps = args.steps if args.steps is not None else 4
-        with Progress(len(LEVERS) * (steps + 1), "semi-active levers") as bar:
+        if full:
+            raise _common.ExperimentError("--levers runs on the roll plane only")
+        steps = args.steps if args.steps is not None else 3
+        with Progress(len(LEVERS) * (steps + 2), "semi-active levers") as bar:
             levers = lever_table(args, dt, straight, design, steps, bar)
         _common.write_json(
             args.json,
@@ -453,49 +521,66 @@ def main(argv=None) -> int:
                 "quick": bool(args.quick),
                 "dt_s": dt,
                 "straight_time_s": straight,
-                "case": list(NOMINAL),
-                "initial_rule": rule_json(INITIAL_RULE),
+                "case": list(nominal),
                 "wall_time_s": time.perf_counter() - t0,
             },
         )
         return 0
-    with Progress(steps + 11, "semi-active") as bar:
+    outputs = ("body_acceleration", "body_position", "valves")
+    if full:
+        outputs += ("steering_angle", "lateral_acceleration", "planar_position")
+    with Progress(steps + 12, f"semi-active ({args.vehicle})") as bar:
         reference = passive_references(cases)
         bar.update(note="passive settings")
         openings = [1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001, 0.0]
-        curve = compromise_curve(cases, openings)
+        curve = compromise_curve(cases, nominal, openings)
         bar.update(note="compromise curve")
-        training = cases.select(TRAINING)
-        train_reference = {
-            k: {m: v[[labels.index(x) for x in TRAINING]] for m, v in d.items()} for k, d in reference.items()
-        }
-        rule, history, best_step = optimise_switching(training, train_reference, FINAL, steps, bar)
+        train_index = [labels.index(x) for x in training]
+        train_reference = {k: {m: v[train_index] for m, v in d.items()} for k, d in reference.items()}
+        rule, history, best_step, start, grid = optimise(cases.select(training), train_reference, FINAL, steps, bar)
         runs = {
             "passive-ride": (control.fixed, with_fraction(cases.params, 0.0, n)),
             "passive-handling": (control.fixed, with_fraction(cases.params, 1.0, n)),
             "4s4-switching": (control.switching, with_rule(cases.params, rule, n)),
-            "4s4-switching-initial": (control.switching, with_rule(cases.params, INITIAL_RULE, n)),
+            "4s4-switching-initial": (control.switching, with_rule(cases.params, start, n)),
             "4s4-switching-relaxed": (control.switching, with_rule(cases.params, rule.replace(relaxed=True), n)),
             "skyhook": (control.skyhook, cases.params),
             "rakheja-sankar": (control.relative_on_off, cases.params),
             "4s4-skyhook": (control.switching_skyhook, with_rule(cases.params, rule, n)),
         }
-        per_case, histories = {}, {}
+        per_case, histories, course = {}, {}, {}
         for name, (fn, pp) in runs.items():
-            h, m = run_cases(cases, fn, pp)
+            h, m = run_cases(cases, fn, pp, outputs)
             per_case[name] = {k: np.asarray(v) for k, v in m.items()}
             histories[name] = jax.tree_util.tree_map(lambda x: np.asarray(x[nominal_index]), h)
+            if full:
+                from hpsjax.full_vehicle import DEFENDER_LENGTH, course_metrics
+
+                each = [
+                    course_metrics(
+                        Trajectory(jax.tree_util.tree_map(lambda x, i=i: x[i], h), None, None),
+                        cases.first.course,
+                        vehicle_length=DEFENDER_LENGTH,
+                    )
+                    for i in range(n)
+                ]
+                course[name] = {
+                    "cone_strikes": [int(c["cone_strikes"]) for c in each],
+                    "max_path_deviation_m": [float(c["max_path_deviation"]) for c in each],
+                }
             bar.update(note=name)
-        # item 4: the same rule with the path accelerometer instead of the body-fixed one
-        path_cases = make_cases(
-            labels,
-            dataclasses.replace(FINAL, lateral_accelerometer="path"),
-            dt=dt,
-            straight=straight,
-            road_class=args.road_class,
-            design=design,
-        )
-        path_metrics = run_cases(path_cases, control.switching, with_rule(path_cases.params, rule, n))[1]
+        path_metrics = None
+        if not full:
+            # item 4: the same rule with the path accelerometer instead of the body-fixed one
+            path_cases = make_cases(
+                labels,
+                dataclasses.replace(FINAL, lateral_accelerometer="path"),
+                dt=dt,
+                straight=straight,
+                road_class=args.road_class,
+                design=design,
+            )
+            path_metrics = run_cases(path_cases, control.switching, with_rule(path_cases.params, rule, n))[1]
 
     results = {name: {k: float(v[nominal_index]) for k, v in m.items()} for name, m in per_case.items()}
     nominal_reference = {
@@ -508,35 +593,44 @@ def main(argv=None) -> int:
         (
             name,
             f"{m[METRICS[0]]:.3f}",
-            f"{m['wk_rms_sprung_acceleration_whole_run']:.3f}",
+            f"{m[METRICS[0]] / nominal_reference[METRICS[0]]:.3f}",
             f"{np.degrees(m[METRICS[1]]):.2f}",
+            f"{m[METRICS[1]] / nominal_reference[METRICS[1]]:.3f}",
+            f"{m['wk_rms_sprung_acceleration_whole_run']:.3f}",
             f"{np.degrees(m['peak_roll_angle']):.2f}",
             f"{m['objective']:.3f}",
         )
         for name, m in results.items()
     ]
-    header = ("strategy", "Wk RMS straight [m/s^2]", "Wk RMS whole run", "RMS roll [deg]", "peak roll [deg]", "J")
-    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
-    line = "  ".join(f"{{:<{w}}}" for w in widths)
-    print("\n".join([line.format(*header), line.format(*("-" * w for w in widths))] + [line.format(*r) for r in rows]))
+    header = (
+        "strategy",
+        "Wk RMS straight [m/s^2]",
+        "/ride",
+        "RMS roll [deg]",
+        "/handling",
+        "Wk RMS whole run",
+        "peak roll [deg]",
+        "J",
+    )
+    print(_common.table(rows, header))
     robustness = {name: ratios(m, reference) for name, m in per_case.items()}
-    training_mask = [x in TRAINING for x in labels]
+    training_mask = [x in training for x in labels]
     held = [i for i, t in enumerate(training_mask) if not t]
     for name, q in robustness.items():
         wk, roll = q["wk_ratio_to_ride"], q["roll_ratio_to_handling"]
-        print(
-            f"{name}: wk/ride max {max(wk):.3f} (held out {max(wk[i] for i in held):.3f}), roll/handling max "
-            f"{max(roll):.3f} (held out {max(roll[i] for i in held):.3f})"
-        )
+        held_note = f" (held out {max(wk[i] for i in held):.3f} / {max(roll[i] for i in held):.3f})" if held else ""
+        print(f"{name}: max wk/ride {max(wk):.3f}, roll/handling {max(roll):.3f}{held_note}")
     wall = time.perf_counter() - t0
     print(f"switching parameters (Adam step {best_step} of {steps}): {control.rule_json(rule)}; wall time {wall:.1f} s")
 
     sc = cases.scenarios[nominal_index]
     out = {
+        "vehicle": args.vehicle,
         "strategies": {name: {k: m[k] for k in METRICS} for name, m in results.items()},
         "switching_parameters": {
-            **rule_json(rule),
-            "initial": rule_json(INITIAL_RULE),
+            **control.rule_json(rule),
+            "initial": control.rule_json(start),
+            "start_grid": grid,
             "selected_step": best_step,
             "objective": "mean over the training cases of 0.5 wk/wk_passive_ride + 0.5 roll/roll_passive_handling",
             "history": history,
@@ -547,25 +641,21 @@ def main(argv=None) -> int:
         },
         "robustness": robustness,
         "cases": [{"road_seed": s, "sprung_mass_kg": m, "training": t} for (s, m), t in zip(labels, training_mask)],
-        "body_fixed_accelerometer": {
-            "4s4-switching with the body-fixed accelerometer": robustness["4s4-switching"],
-            "4s4-switching with the path accelerometer (same rule)": ratios(path_metrics, reference),
-            "accelerometer_height_m": float(control.SensorModel().accelerometer_height),
-        },
         "compromise_curve": curve,
         "scenario": {
             "dt_s": dt,
             "duration_s": sc.duration,
             "straight_time_s": straight,
-            "road_class": sc.road_class,
-            "road_seed": NOMINAL[0],
-            "sprung_mass_kg": NOMINAL[1],
+            "road": sc.road if full else f"ISO 8608 class {sc.road_class}",
+            "road_seed": nominal[0],
+            "sprung_mass_kg": nominal[1],
             "speed_m_s": sc.speed,
             "course_window_s": list(sc.handling_window),
-            "design": design,
+            "design": None if full else design,
+            "levelling": bool(sc.strut.levelling),
             "valve_time_constant_s": float(sc.strut.valve_time_constant),
             "valve_law": sc.strut.valve_law,
-            "lateral_response_time_constant_s": sc.lateral_response_time_constant,
+            "lateral_response_time_constant_s": None if full else sc.lateral_response_time_constant,
             "lateral_accelerometer": FINAL.lateral_accelerometer,
             "ride_metric": "Wk RMS heave acceleration outside the course",
             "handling_metric": "RMS roll angle on the course",
@@ -573,10 +663,20 @@ def main(argv=None) -> int:
         "quick": bool(args.quick),
         "wall_time_s": wall,
     }
+    if full:
+        out["course"] = course
+        out["scenario"]["steering_channel"] = "measured road-wheel angle x V^2/L"
+    else:
+        out["body_fixed_accelerometer"] = {
+            "4s4-switching with the body-fixed accelerometer": robustness["4s4-switching"],
+            "4s4-switching with the path accelerometer (same rule)": ratios(path_metrics, reference),
+            "accelerometer_height_m": float(control.SensorModel().accelerometer_height),
+        }
+        out["scenario"]["ride_roll_stability"] = control.ride_roll_stability(sc.vehicle, sc.strut)
     if args.json is not None:
         _common.write_json(args.json, out)
     if args.plot is not None:
-        plot(args, sc, histories, results, curve)
+        plot(args, sc, histories, results, curve, "semi_active_full_vehicle" if full else "semi_active")
     return 0
 
 

@@ -90,6 +90,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import NamedTuple
 
@@ -246,7 +247,11 @@ class ControllerParameters:
         fixed_handling_fraction: the blend of the settings used by `fixed` (0 ride, 1 handling).
         noise_key: raw PRNG key (uint32, shape (2,)) of the sensor noise.
         steering: the steering channel, one row per step: (a_delta in m/s^2, its rate in m/s^3), shape (N, 2)
-            (`steering_signal`; steps past the end read the last row); `None`: no steering sensor (reads 0).
+            (`steering_signal`; steps past the end read the last row); `None`: read it from the measured
+            steering angle (`Measurements.steering_angle`, the full vehicle), or 0 where there is none.
+        steering_acceleration_gain: G_delta, the lateral acceleration per rad of road-wheel angle with which a
+            measured steering angle becomes the channel a_delta = G_delta delta (its rate a backward difference
+            over the step), m/s^2 per rad; `full_vehicle_parameters` sets the kinematic V^2/L.
     """
 
     time_step: float  # s
@@ -258,6 +263,7 @@ class ControllerParameters:
     fixed_handling_fraction: float = 0.0  # (-)
     noise_key: jax.Array = dataclasses.field(default_factory=lambda: jax.random.key_data(jax.random.key(0)))
     steering: jax.Array | None = None  # (m/s^2, m/s^3), shape (N, 2)
+    steering_acceleration_gain: float = 0.0  # m/s^2 per rad
 
     def replace(self, **changes) -> ControllerParameters:
         return dataclasses.replace(self, **changes)
@@ -298,6 +304,13 @@ class ControllerParameters:
             "switching.steering_rate_gain", self.switching.steering_rate_gain, "s", lower=0.0, lower_inclusive=True
         )
         check_positive("switching.sharpness", self.switching.sharpness, "(-)")
+        check_range(
+            "steering_acceleration_gain",
+            self.steering_acceleration_gain,
+            "m/s^2 per rad",
+            lower=0.0,
+            lower_inclusive=True,
+        )
         check_positive("skyhook_leak_time_constant", self.skyhook_leak_time_constant, "s")
         check_range(
             "fixed_handling_fraction", self.fixed_handling_fraction, "(-)", lower=0.0, upper=1.0, lower_inclusive=True
@@ -315,6 +328,7 @@ class ControllerState(NamedTuple):
     steering: the filtered steering channel (a_delta in m/s^2, its rate in m/s^3), shape (2,).
     roll_angle: the body roll angle integrated from the true roll rate (the body-fixed sensor's tilt), rad.
     roll_rate: the true roll rate of the previous step (for the roll acceleration), rad/s.
+    steering_input: the previous step's a_delta from the measured steering angle (for its rate), m/s^2.
     """
 
     step: jax.Array
@@ -325,13 +339,14 @@ class ControllerState(NamedTuple):
     steering: jax.Array
     roll_angle: jax.Array
     roll_rate: jax.Array
+    steering_input: jax.Array
 
 
 class Sensed(NamedTuple):
     """What `sense` returns: the filtered measurements (the low-pass state; their `lateral_acceleration` is the
     accelerometer's reading), the measurements the controllers use (the same, with the tilt compensation applied to
     the lateral acceleration), the heave-velocity estimate (m/s), the filtered steering channel (m/s^2, m/s^3) and
-    the sensor model's roll angle (rad) and true roll rate (rad/s)."""
+    the sensor model's roll angle (rad), true roll rate (rad/s) and the steering channel's raw a_delta (m/s^2)."""
 
     filtered: Measurements
     measured: Measurements
@@ -339,12 +354,24 @@ class Sensed(NamedTuple):
     steering: jax.Array
     roll_angle: jax.Array
     roll_rate: jax.Array
+    steering_input: jax.Array
 
 
-def lateral_positions(vehicle: QuarterCar | RollPlane) -> jax.Array:
-    """Lateral position y_i of each strut (m; + left): the roll column of the strut Jacobian, 0 for a quarter car."""
+def lateral_positions(vehicle) -> jax.Array:
+    """Lateral position y_i of each strut (m; + left): the roll column of the strut Jacobian (roll plane), 0 for a
+    quarter car; for a `hpsjax.FullVehicle` minus the roll column of its strut matrix (the compression rate holds
+    -y_i p), in the corner order FL, FR, RL, RR."""
+    from hpsjax.full_vehicle import FullVehicle
+
+    if isinstance(vehicle, FullVehicle):
+        return _full_vehicle_strut_positions(vehicle)
     jac = vehicle.strut_jacobian()
     return jac[:, 1] if jac.shape[1] > 1 else jnp.zeros(jac.shape[0])
+
+
+@jax.jit
+def _full_vehicle_strut_positions(vehicle):
+    return -vehicle.kinematics()[0][:, 1]
 
 
 def parameters(vehicle: QuarterCar | RollPlane, time_step: float, *, seed: int = 0, **changes) -> ControllerParameters:
@@ -380,6 +407,7 @@ def initial_state(n_struts: int) -> ControllerState:
         steering=jnp.zeros(2),
         roll_angle=zero,
         roll_rate=zero,
+        steering_input=zero,
     )
 
 
@@ -425,11 +453,15 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
     accelerometer = lateral_accelerometer(
         measurements.lateral_acceleration, roll_angle, (roll_rate - state.roll_rate) / dt, s
     )
-    if params.steering is None:
-        steering = jnp.zeros(2)
-    else:
+    steering_input = state.steering_input
+    if params.steering is not None:
         table = jnp.asarray(params.steering, dtype=float)
         steering = table[jnp.minimum(state.step, table.shape[0] - 1)]
+    elif measurements.steering_angle is not None:
+        steering_input = params.steering_acceleration_gain * jnp.asarray(measurements.steering_angle, dtype=float)
+        steering = jnp.stack([steering_input, (steering_input - state.steering_input) / dt])
+    else:
+        steering = jnp.zeros(2)
     steering = steering + jnp.stack([s.steering_noise, s.steering_rate_noise]) * jax.random.normal(
         keys[5], (2,), dtype=jnp.result_type(float)
     )
@@ -472,6 +504,7 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
         steering=state.steering + alpha * (steering - state.steering),
         roll_angle=roll_angle,
         roll_rate=roll_rate,
+        steering_input=steering_input,
     )
 
 
@@ -485,6 +518,7 @@ def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, tim
         steering=sensed.steering,
         roll_angle=sensed.roll_angle,
         roll_rate=sensed.roll_rate,
+        steering_input=sensed.steering_input,
     )
 
 
@@ -655,26 +689,31 @@ CONTROLLERS = {
 # ---------------------------------------------------------------------------------------------------------------
 # The ride-and-handling scenario
 
-#: Default 4S4 design, close to the design-study results (`optimise/design_4s4.py`): handling optimum
-#: accumulator 1 = 0.234 L, damper 1 = 15000 N s/m (the box's upper bound); ride: accumulator 2 = 2.0 L (the box's
-#: upper bound) and damper 2 = 3000 N s/m (the travel-constrained optimum of the quick ride study, dt = 2 ms: 2800
-#: N s/m violates the travel margin, 3000 is feasible).
+#: Default 4S4 design of the scenario (SI). Accumulator 1 and damper 1: the handling optimum of the 4S4 design
+#: study on the current defaults (docs/guide/design.md, `optimise/design_4s4.py --quick`: the 32 mm strut at
+#: 7.42 MPa static, V1 = 0.1294 L where the full-stroke constraint binds, c1 = 14.99 kN s/m at the box's upper
+#: bound). Damper 2: the ride study's 1.0 kN s/m (its lower bound). Accumulator 2: NOT the ride study's 2.0 L,
+#: which leaves the roll plane's ride setting statically unstable in roll (`ride_roll_stability` 0.39: the 32 mm
+#: strut carries its load at 7.4 MPa, so its gas spring A^2 dP/dV is 2.5 times softer per litre than the earlier
+#: 50 mm strut's at 3.1 MPa, and the quarter-car ride study cannot see roll); 0.30 L, which puts the ride
+#: setting's body frequency at 0.83 Hz (the low end of the design layer's usual 0.8-2.5 Hz) and its slow
+#: (isothermal) roll stiffness at 1.85 times the gravity moment m g h'. `design_variables` reads the four numbers
+#: from a design JSON; `--design` in experiments/semi_active.py uses it.
 DEFAULT_DESIGN = {
-    "accumulator_1_volume": 0.234e-3,
-    "damper_1_coefficient": 15000.0,
-    "accumulator_2_volume": 2.0e-3,
-    "damper_2_coefficient": 3000.0,
+    "accumulator_1_volume": 0.1294e-3,  # m^3
+    "damper_1_coefficient": 14990.0,  # N s/m
+    "accumulator_2_volume": 0.30e-3,  # m^3
+    "damper_2_coefficient": 1000.0,  # N s/m
 }
 
 
-def read_design(path: str | Path | None) -> dict:
-    """The four 4S4 design variables (SI) from a `optimise/design_4s4.py --json` file, or `DEFAULT_DESIGN`."""
-    if path is None:
-        return dict(DEFAULT_DESIGN)
-    data = json.loads(Path(path).read_text())
+def design_variables(data: dict) -> dict:
+    """The four 4S4 design variables (SI: `accumulator_1_volume`, `damper_1_coefficient`, `accumulator_2_volume`,
+    `damper_2_coefficient`) from the dict that `optimise/design_4s4.py --json` writes (its `handling` and `ride`
+    sections), e.g. to update `DEFAULT_DESIGN`."""
     try:
         h, r = data["handling"], data["ride"]
-        d = {
+        return {
             "accumulator_1_volume": float(h["accumulator_1_volume_m3"]),
             "damper_1_coefficient": float(h["damper_1_coefficient_N_s_per_m"]),
             "accumulator_2_volume": float(r["accumulator_2_volume_m3"]),
@@ -682,27 +721,105 @@ def read_design(path: str | Path | None) -> dict:
         }
     except (KeyError, TypeError) as error:
         raise ValueError(
-            f"design file {path}: expected handling/ride results of optimise/design_4s4.py (missing {error})"
+            f"expected the handling/ride results of optimise/design_4s4.py --json (missing {error})"
         ) from None
-    return d
 
 
-def design_strut(design: dict, gas: str = "bwr-ee", **changes) -> Strut:
-    """The 4S4 strut of a design (valve settings are commanded by the controller; the strut's own are unused)."""
+def read_design(path: str | Path | None) -> dict:
+    """The four 4S4 design variables (SI) from a `optimise/design_4s4.py --json` file, or `DEFAULT_DESIGN`."""
+    if path is None:
+        return dict(DEFAULT_DESIGN)
+    try:
+        return design_variables(json.loads(Path(path).read_text()))
+    except ValueError as error:
+        raise ValueError(f"design file {path}: {error}") from None
+
+
+def design_strut(design: dict, gas: str = "bwr-ee", *, levelling: bool = True, **changes) -> Strut:
+    """The 4S4 strut of a design (valve settings are commanded by the controller; the strut's own are unused).
+
+    `levelling` (default on, as on the sources' vehicle): at a load other than the nominal one the ride height is
+    restored by the oil volume, so the strut stays at its nominal static position (`Strut.levelling`).
+    """
     strut = Strut(
         gas=GasModel(gas),
         accumulator_volumes=jnp.array([design["accumulator_1_volume"], design["accumulator_2_volume"]]),
         damper_coefficients=jnp.array([design["damper_1_coefficient"], design["damper_2_coefficient"]]),
         bypass_valves_open=(1.0, 1.0),
         valve3_open=1.0,
+        levelling=levelling,
         **changes,
     )
     strut.validate()
     return strut
 
 
+def ride_roll_stability(vehicle: RollPlane, strut: Strut, sprung_mass: float | None = None) -> float:
+    """Static roll stability of the ride setting (valve 3 open): K/(m_s g h'), dimensionless; below 1 the body
+    falls over onto its end stops.
+
+    K is the roll stiffness of the struts, sum_i k_i J_i^2 (J_i = +-s/2, the strut Jacobian's roll column), in
+    series with the tyres', k_t t^2/2. Each strut is the slow gas spring k = A^2 |dP/dV| along the isotherm of the
+    BWR equation (`hpsjax.gas.isentrope` of the isothermal "bwr" model: a roll that builds over seconds lets the
+    gas reach the wall temperature) of its connected static volume at the load (`hpsjax.strut.charge`, charged at
+    the nominal load); m_s g h' is the gravity moment of the body about the roll axis (`RollPlane.external_load`).
+
+    Args:
+        vehicle: the roll plane.
+        strut: the 4S4 strut (both accumulators count; valve 3 open).
+        sprung_mass: the axle's sprung mass, kg (default the vehicle's own).
+    """
+    mass = float(vehicle.sprung_mass if sprung_mass is None else sprung_mass)
+    check_positive("sprung_mass", mass, "kg")
+    return float(_ride_roll_stability(vehicle, strut, mass))
+
+
+@jax.jit
+def _ride_roll_stability(vehicle: RollPlane, strut: Strut, mass):
+    from hpsjax.gas import isentrope
+    from hpsjax.strut import charge
+
+    nominal = vehicle.sprung_mass if vehicle.nominal_sprung_mass is None else vehicle.nominal_sprung_mass
+    ch = charge(strut, vehicle.strut_load(nominal)[0], vehicle.strut_load(mass)[0])
+    volume = jnp.sum(jnp.asarray(ch.static_volumes))
+    isotherm = GasModel("bwr", ambient_temperature=strut.gas.ambient_temperature)
+    slope = jax.jvp(
+        lambda ratio: isentrope(isotherm, ch.static_pressure, strut.gas.ambient_temperature, ratio)[0],
+        (jnp.ones(()),),
+        (jnp.ones(()),),
+    )[1]
+    k_strut = strut.piston_area**2 * slope / volume
+    roll_struts = k_strut * jnp.sum(vehicle.strut_jacobian()[:, 1] ** 2)
+    roll_tyres = vehicle.tyre_stiffness * vehicle.track_width**2 / 2
+    roll = roll_struts * roll_tyres / (roll_struts + roll_tyres)
+    return roll / (mass * GRAVITY * vehicle.cg_height_above_roll_axis)
+
+
+class _Windows:
+    """The time grid and the straight/course masks of a ride-and-handling run (needs n_steps, dt and
+    handling_window)."""
+
+    @property
+    def duration(self) -> float:
+        return self.n_steps * self.dt
+
+    def time(self) -> np.ndarray:
+        return np.arange(self.n_steps) * self.dt
+
+    def straight_mask(self) -> np.ndarray:
+        """1 on the straight parts (outside the course), else 0, per output sample."""
+        t = self.time()
+        start, end = self.handling_window
+        return ((t < start) | (t > end)).astype(float)
+
+    def handling_mask(self) -> np.ndarray:
+        t = self.time()
+        start, end = self.handling_window
+        return ((t >= start) & (t <= end)).astype(float)
+
+
 @dataclasses.dataclass(frozen=True)
-class Scenario:
+class Scenario(_Windows):
     """One run of the roll-plane half car that scores both ride and handling.
 
     Attributes:
@@ -733,27 +850,9 @@ class Scenario:
         return self.excitation.n_steps
 
     @property
-    def duration(self) -> float:
-        return self.n_steps * self.dt
-
-    @property
     def handling_window(self) -> tuple[float, float]:
         """The lane-change course, entry to exit, s."""
         return self.manoeuvre.start_time, self.manoeuvre.exit_time
-
-    def time(self) -> np.ndarray:
-        return np.arange(self.n_steps) * self.dt
-
-    def straight_mask(self) -> np.ndarray:
-        """1 on the straight parts (outside the course), else 0, per output sample."""
-        t = self.time()
-        start, end = self.handling_window
-        return ((t < start) | (t > end)).astype(float)
-
-    def handling_mask(self) -> np.ndarray:
-        t = self.time()
-        start, end = self.handling_window
-        return ((t >= start) & (t <= end)).astype(float)
 
 
 def lateral_response(steer_acceleration, sample_time: float, time_constant: float | None) -> np.ndarray:
@@ -823,8 +922,11 @@ def scenario(
         strut: override of the strut (default `design_strut(design)`).
         sprung_mass: the axle's sprung mass in kg, with the accumulators charged at the vehicle's own (nominal)
             mass and the roll inertia scaled in proportion (the payload distributed like the body); `None`: nominal.
+            The default strut (`design_strut`) is levelled, so it stays at its nominal static position.
         lateral_response_time_constant: tau_y, s (default `LATERAL_RESPONSE_TIME_CONSTANT`; `None`: a_y is the
             path's V^2 kappa without lag, and the steering channel equals it).
+
+    A warning says so when the ride setting is statically unstable in roll (`ride_roll_stability` below 1).
     """
     from hpsjax.design import defender_roll_plane
 
@@ -840,6 +942,17 @@ def scenario(
             roll_inertia=vehicle.roll_inertia * float(sprung_mass) / vehicle.sprung_mass,
         )
     strut = strut or design_strut(design or DEFAULT_DESIGN)
+    stability = ride_roll_stability(vehicle, strut)
+    if stability < 1.0:
+        warnings.warn(
+            f"the ride setting (valve 3 open) is statically unstable in roll: its slow roll stiffness is "
+            f"{stability:.2f} times the gravity moment m g h' = {float(vehicle.sprung_mass * GRAVITY):.0f} N x "
+            f"{float(vehicle.cg_height_above_roll_axis):.2f} m per rad (accumulators "
+            f"{float(strut.accumulator_volumes[0]) * 1e3:.3g} + {float(strut.accumulator_volumes[1]) * 1e3:.3g} L, "
+            f"piston area {float(strut.piston_area) * 1e4:.3g} cm^2), so the body leans onto its end stops on the "
+            f"straight road; use a smaller accumulator 2 (control.ride_roll_stability)",
+            stacklevel=2,
+        )
     dlc = double_lane_change(speed, start_time=straight_time, settle_time=straight_time)
     n = int(round(dlc.duration / dt))
     left, right = two_track_iso8608(road_class, dlc.speed * dlc.duration + 10.0, vehicle.track_width, seed=seed)
@@ -861,11 +974,136 @@ def scenario(
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class FullVehicleScenario(_Windows):
+    """The ride-and-handling run on the full vehicle: straight rough road, the driven ISO 3888-1 double lane
+    change, straight rough road.
+
+    Attributes:
+        vehicle, strut: the `hpsjax.FullVehicle` and its strut (all four corners, `strut_rear` if the vehicle has
+            one).
+        excitation: roads under the four wheels and the preview driver on the course's path
+            (`hpsjax.full_vehicle.FullExcitation`).
+        dt: step, s.
+        course: the cone course (`hpsjax.manoeuvre.double_lane_change_course`).
+        speed: forward speed, m/s.
+        straight_time: the straight part before the course entry and after its exit, s.
+        road: which road ("belgian-paving": `hpsjax.road.two_track_belgian_paving`, enveloped over 0.2 m).
+    """
+
+    vehicle: object
+    strut: Strut
+    excitation: object
+    dt: float
+    course: object
+    speed: float
+    straight_time: float
+    road: str
+
+    @property
+    def n_steps(self) -> int:
+        return self.excitation.n_steps
+
+    @property
+    def handling_window(self) -> tuple[float, float]:
+        """The time the CG is on the course (entry X = 0 to exit, at the constant speed), s."""
+        return self.straight_time, self.straight_time + self.course.course_length / self.speed
+
+
+def full_vehicle_scenario(
+    *,
+    dt: float = 1e-3,
+    straight_time: float = 10.0,
+    speed: float | None = None,
+    seed: int = 1,
+    vehicle=None,
+    strut: Strut | None = None,
+    contact_length: float = 0.2,
+) -> FullVehicleScenario:
+    """The ride-and-handling scenario on the full vehicle (`FullVehicleScenario`).
+
+    `hpsjax.full_vehicle.defender_110()` (vehicle and strut, unless given) drives at the lane change's speed
+    (default 45 km/h) over the Belgian paving proxy on its four wheel paths (`two_track_belgian_paving`, left and
+    right tracks, the rear wheels a wheelbase behind, each track enveloped over the tyre's contact length); the
+    preview driver (`hpsjax.driver.PreviewDriver`) steers it along the ISO 3888-1 course's centre line, which the
+    CG enters at `straight_time` and leaves `straight_time` before the end of the run.
+
+    Args:
+        dt: step, s.
+        straight_time: length of each straight part, s.
+        speed: m/s (default `hpsjax.manoeuvre.DEFAULT_DLC_SPEED`).
+        seed: road seed.
+        vehicle: the `FullVehicle` (default the preset's).
+        strut: its strut (default the preset's).
+        contact_length: the tyre's enveloping length, m.
+    """
+    from hpsjax.driver import PreviewDriver
+    from hpsjax.full_vehicle import defender_110, road_excitation
+    from hpsjax.manoeuvre import DEFAULT_DLC_SPEED, double_lane_change_course
+    from hpsjax.road import enveloped, two_track_belgian_paving
+
+    check_positive("dt", dt, "s")
+    check_positive("straight_time", straight_time, "s")
+    preset_vehicle, preset_strut = defender_110()
+    vehicle = preset_vehicle if vehicle is None else vehicle
+    strut = preset_strut if strut is None else strut
+    speed = DEFAULT_DLC_SPEED if speed is None else float(speed)
+    check_positive("speed", speed, "m/s")
+    course = double_lane_change_course()
+    duration = 2.0 * straight_time + course.course_length / speed
+    n = int(round(duration / dt))
+    track = float(np.max(np.asarray(vehicle.track_width)))
+    left, right = two_track_belgian_paving(speed * duration + 10.0, track, seed=seed)
+    excitation = road_excitation(
+        vehicle,
+        dt,
+        n,
+        speed,
+        enveloped(left, contact_length),
+        enveloped(right, contact_length),
+        driver=PreviewDriver(),
+        path=course.path,
+        start=(-speed * straight_time, 0.0, 0.0),
+    )
+    return FullVehicleScenario(
+        vehicle=vehicle,
+        strut=strut,
+        excitation=excitation,
+        dt=dt,
+        course=course,
+        speed=speed,
+        straight_time=straight_time,
+        road="belgian-paving",
+    )
+
+
+def scenario_parameters(sc: Scenario | FullVehicleScenario, *, seed: int = 0, **changes) -> ControllerParameters:
+    """`ControllerParameters` for a scenario's vehicle, noise from `seed`, other fields by keyword.
+
+    Roll plane: the steering channel is the scenario's table (`Scenario.steering`). Full vehicle: it is read
+    from the measured road-wheel angle with the kinematic gain V^2/L (m/s^2 per rad: the steady-state lateral
+    acceleration of a neutral-steer vehicle at that steer angle), and the body-fixed accelerometer sits at the
+    CG, h - h_roll axis above the roll axis (unless `sensors` is given).
+    """
+    from hpsjax.full_vehicle import FullVehicle
+
+    if isinstance(sc.vehicle, FullVehicle):
+        v = sc.vehicle
+        height = float(v.cg_height - v.roll_axis_height())
+        defaults = {
+            "steering_acceleration_gain": sc.speed**2 / float(v.wheelbase),
+            "sensors": SensorModel(accelerometer_height=height),
+        }
+    else:
+        defaults = {"steering": jnp.asarray(sc.steering)}
+    return parameters(sc.vehicle, sc.dt, seed=seed, **{**defaults, **changes})
+
+
 _OUTPUTS = ("body_acceleration", "body_position", "valves", "compression", "tyre_force", "end_stop_force")
 
 
 def run(
-    sc: Scenario,
+    sc: Scenario | FullVehicleScenario,
     controller,
     params: ControllerParameters,
     state: ControllerState | None = None,
@@ -898,8 +1136,9 @@ SCENARIO_METRIC_UNITS = {
 }
 
 
-def scenario_metrics(trajectory: Trajectory, sc: Scenario) -> dict:
-    """Ride and handling scores of one scenario run (differentiable; batch axes allowed before time).
+def scenario_metrics(trajectory: Trajectory, sc: Scenario | FullVehicleScenario) -> dict:
+    """Ride and handling scores of one scenario run (differentiable; batch axes allowed before time; the full
+    vehicle's heave and roll are its body's, at the CG).
 
     Keys (the names of `hpsjax.simulation.summary_metrics`, restricted to the parts of the run; units in
     `SCENARIO_METRIC_UNITS`):
@@ -931,85 +1170,152 @@ def scenario_objective(metrics_: dict, reference: dict, ride_weight: float = 0.5
     )
 
 
-ROLL_RATE_GAIN_SCALE = 1.0  # m/s^2 per rad/s: k = scale * softplus(u)
+#: The switching rule's optimisable parameters, in the order of the unconstrained coordinates u of `to_rule`:
+#: the upper threshold, the ratio of the lower to the upper threshold, the hold time and the three gains.
+SWITCHING_PARAMETERS = (
+    "upper_threshold",
+    "lower_ratio",
+    "hold_time",
+    "roll_rate_gain",
+    "steering_gain",
+    "steering_rate_gain",
+)
+
+#: Scales of the gains in `to_rule`: gain = scale softplus(u) (roll rate m/s^2 per rad/s, steering (-), its rate s).
+GAIN_SCALES = {"roll_rate_gain": 1.0, "steering_gain": 1.0, "steering_rate_gain": 0.1}
 
 
-def to_rule(u, base: SwitchingRule) -> SwitchingRule:
-    """Unconstrained u -> rule: s_high = exp(u0), s_low = s_high sigmoid(u1), t_hold = exp(u2), k = softplus(u3)."""
-    upper = jnp.exp(u[0])
+def _check_names(names) -> tuple[str, ...]:
+    names = tuple(names)
+    for name in names:
+        check_choice("names", name, SWITCHING_PARAMETERS)
+    for required in SWITCHING_PARAMETERS[:3]:
+        if required not in names:
+            raise ValueError(f"names = {names!r} must include {required!r} (the thresholds and the hold time)")
+    return names
+
+
+def to_rule(u, base: SwitchingRule, names=SWITCHING_PARAMETERS) -> SwitchingRule:
+    """Unconstrained u -> rule: s_high = exp(u), s_low = s_high sigmoid(u), t_hold = exp(u), each gain
+    scale softplus(u) (`GAIN_SCALES`), one coordinate per name of `names` (a subset of `SWITCHING_PARAMETERS` with
+    the first three); the gains not named keep `base`'s values."""
+    values = dict(zip(_check_names(names), u))
+    upper = jnp.exp(values["upper_threshold"])
+    gains = {k: GAIN_SCALES[k] * jax.nn.softplus(values[k]) for k in GAIN_SCALES if k in values}
     return base.replace(
         upper_threshold=upper,
-        lower_threshold=upper * jax.nn.sigmoid(u[1]),
-        hold_time=jnp.exp(u[2]),
-        roll_rate_gain=ROLL_RATE_GAIN_SCALE * jax.nn.softplus(u[3]),
+        lower_threshold=upper * jax.nn.sigmoid(values["lower_ratio"]),
+        hold_time=jnp.exp(values["hold_time"]),
+        **gains,
     )
 
 
-def from_rule(rule: SwitchingRule) -> jnp.ndarray:
-    ratio = rule.lower_threshold / rule.upper_threshold
-    k = rule.roll_rate_gain / ROLL_RATE_GAIN_SCALE
-    return jnp.array(
-        [np.log(rule.upper_threshold), np.log(ratio / (1 - ratio)), np.log(rule.hold_time), np.log(np.expm1(k))]
-    )
+def from_rule(rule: SwitchingRule, names=SWITCHING_PARAMETERS) -> jnp.ndarray:
+    """The unconstrained coordinates u of `rule` (inverse of `to_rule`); every named gain must be positive."""
+    names = _check_names(names)
+    ratio = float(rule.lower_threshold) / float(rule.upper_threshold)
+    check_range("lower_threshold/upper_threshold", ratio, "(-)", lower=0.0, upper=1.0)
+    values = {
+        "upper_threshold": np.log(float(rule.upper_threshold)),
+        "lower_ratio": np.log(ratio / (1 - ratio)),
+        "hold_time": np.log(float(rule.hold_time)),
+    }
+    for k, scale in GAIN_SCALES.items():
+        if k in names:
+            check_positive(f"switching.{k}", getattr(rule, k), "(SI)")
+            values[k] = np.log(np.expm1(float(getattr(rule, k)) / scale))
+    return jnp.array([values[k] for k in names])
 
 
 def rule_json(rule: SwitchingRule) -> dict:
+    """The rule's numbers as a JSON-ready dict (SI; keys with their units)."""
     return {
         "upper_threshold_m_s2": float(rule.upper_threshold),
         "lower_threshold_m_s2": float(rule.lower_threshold),
         "hold_time_s": float(rule.hold_time),
         "roll_rate_gain_m_s2_per_rad_s": float(rule.roll_rate_gain),
+        "steering_gain": float(rule.steering_gain),
+        "steering_rate_gain_s": float(rule.steering_rate_gain),
         "sharpness": float(rule.sharpness),
     }
 
 
-def _scenario_metrics_of(sc, controller, params) -> dict:
-    return {k: float(v) for k, v in scenario_metrics(run(sc, controller, params), sc).items()}
+def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRule:
+    """The rule of a `rule_json` dict (`base` gives the static choices; default a hard `SwitchingRule`)."""
+    base = SwitchingRule() if base is None else base
+    return base.replace(
+        upper_threshold=data["upper_threshold_m_s2"],
+        lower_threshold=data["lower_threshold_m_s2"],
+        hold_time=data["hold_time_s"],
+        roll_rate_gain=data["roll_rate_gain_m_s2_per_rad_s"],
+        steering_gain=data.get("steering_gain", 0.0),
+        steering_rate_gain=data.get("steering_rate_gain_s", 0.0),
+        sharpness=data.get("sharpness", base.sharpness),
+    )
+
+
+def switching_objective(sc: Scenario, params: ControllerParameters, reference: dict, controller=None):
+    """`rule -> J` of one scenario run (`scenario_objective` against the passive settings' `reference`), for
+    `optimise_switching`; `controller` defaults to `switching`."""
+    controller = switching if controller is None else controller
+
+    def objective(rule: SwitchingRule):
+        m = scenario_metrics(run(sc, controller, params.replace(switching=rule)), sc)
+        return scenario_objective(m, reference)
+
+    return objective
 
 
 def optimise_switching(
-    sc: Scenario,
-    params: ControllerParameters,
-    reference: dict,
-    steps: int,
+    objective,
     initial_rule: SwitchingRule,
+    steps: int,
     *,
-    learning_rate: float = 0.08,
+    names=SWITCHING_PARAMETERS,
+    learning_rate: float = 0.03,
     progress=None,
 ):
-    """Tune the 4S4 switching rule on a scenario: Adam (optax) on the relaxed (sigmoid) rule's
-    J = `scenario_objective`, with forward-mode gradients through the simulation (four parameters, ~1e4 steps: no
-    stored trajectory), in the unconstrained coordinates of `to_rule`.
+    """Tune the 4S4 switching rule: Adam (optax) on the relaxed (sigmoid) rule's objective, with forward-mode
+    gradients through the simulation (a few parameters, ~1e4 steps: no stored trajectory), in the unconstrained
+    coordinates of `to_rule` over `names`.
+
+    Args:
+        objective: `rule -> J`, a jittable scalar of a `SwitchingRule` (lower is better; e.g. the mean over a set
+            of cases of `scenario_objective`, or `switching_objective` of one scenario). It is called with the
+            relaxed rule for the gradient and with the hard rule for the score.
+        initial_rule: the start (its sharpness is the relaxed rule's; `relaxed` is set here).
+        steps: Adam steps (the start is scored too: steps + 1 evaluations).
+        names: the parameters to tune (`SWITCHING_PARAMETERS` or a subset with the thresholds and the hold time).
+        learning_rate: Adam's step in the unconstrained coordinates (0.03: 3 % on the log-scaled parameters).
+        progress: called with a note after each step, or `None`.
 
     Every iterate is also scored with the hard rule (the vehicle runs the hard rule), and the best of those is
-    returned: (rule, history, index of the selected step). `progress(note)` is called after each step.
+    returned: (rule, history, index of the selected step).
     """
+    names = _check_names(names)
+    hard = initial_rule.replace(relaxed=False)
+    relaxed = initial_rule.replace(relaxed=True)
 
-    def objective(u):
-        p = params.replace(switching=to_rule(u, initial_rule.replace(relaxed=True)))
-        m = scenario_metrics(run(sc, switching, p), sc)
-        return scenario_objective(m, reference)
+    def relaxed_objective(u):
+        return objective(to_rule(u, relaxed, names))
 
-    def hard_objective(u):
-        p = params.replace(switching=to_rule(u, initial_rule))
-        return float(scenario_objective(_scenario_metrics_of(sc, switching, p), reference))
-
-    # forward mode: four parameters, and no stored trajectory (the scan has ~1e4 steps)
-    value_and_grad = lambda u: (objective(u), jax.jacfwd(objective)(u))  # noqa: E731
+    # forward mode: a few parameters, and no stored trajectory (the scan has ~1e4 steps)
+    value_and_grad = jax.jit(lambda u: (relaxed_objective(u), jax.jacfwd(relaxed_objective)(u)))
+    hard_objective = jax.jit(lambda u: objective(to_rule(u, hard, names)))
     optimiser = optax.adam(learning_rate)
-    u = from_rule(initial_rule)
+    u = from_rule(initial_rule, names)
     opt_state = optimiser.init(u)
     history = []
     for step in range(steps + 1):
         j, g = value_and_grad(u)
-        j_hard = hard_objective(u)
+        j_hard = float(hard_objective(u))
         history.append(
             {
                 "step": step,
                 "relaxed_objective": float(j),
                 "hard_objective": j_hard,
                 "gradient": [float(x) for x in g],
-                **rule_json(to_rule(u, initial_rule)),
+                **rule_json(to_rule(u, hard, names)),
             }
         )
         if progress is not None:
@@ -1018,13 +1324,7 @@ def optimise_switching(
             updates, opt_state = optimiser.update(g, opt_state, u)
             u = optax.apply_updates(u, updates)
     best = min(history, key=lambda h: h["hard_objective"])
-    rule = initial_rule.replace(
-        upper_threshold=best["upper_threshold_m_s2"],
-        lower_threshold=best["lower_threshold_m_s2"],
-        hold_time=best["hold_time_s"],
-        roll_rate_gain=best["roll_rate_gain_m_s2_per_rad_s"],
-    )
-    return rule, history, best["step"]
+    return rule_from_json(best, hard), history, best["step"]
 
 
 def switching_time(valves, dt: float, fraction: float = 0.9) -> float:
@@ -1041,9 +1341,12 @@ __all__ = [
     "ControllerParameters",
     "ControllerState",
     "DEFAULT_DESIGN",
+    "FullVehicleScenario",
+    "GAIN_SCALES",
     "LATERAL_ACCELEROMETERS",
     "LATERAL_RESPONSE_TIME_CONSTANT",
     "SCENARIO_METRIC_UNITS",
+    "SWITCHING_PARAMETERS",
     "Scenario",
     "Sensed",
     "SensorModel",
@@ -1051,8 +1354,10 @@ __all__ = [
     "ValveSettings",
     "body_velocity",
     "design_strut",
+    "design_variables",
     "fixed",
     "from_rule",
+    "full_vehicle_scenario",
     "initial_state",
     "lateral_accelerometer",
     "lateral_positions",
@@ -1062,16 +1367,20 @@ __all__ = [
     "read_design",
     "relative_high_damping",
     "relative_on_off",
+    "ride_roll_stability",
+    "rule_from_json",
     "rule_json",
     "run",
     "scenario",
     "scenario_metrics",
     "scenario_objective",
+    "scenario_parameters",
     "sense",
     "skyhook",
     "skyhook_high_damping",
     "steering_signal",
     "switching",
+    "switching_objective",
     "switching_signal",
     "switching_skyhook",
     "switching_time",

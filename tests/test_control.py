@@ -377,9 +377,117 @@ def test_scenario_steering_leads_the_lateral_acceleration_and_loads_scale_the_bo
 
 
 def test_switching_rule_coordinates_round_trip():
-    # the unconstrained coordinates of `optimise_switching` map back to the same rule
-    rule = C.SwitchingRule(upper_threshold=1.3, lower_threshold=0.4, hold_time=0.7, roll_rate_gain=0.2, sharpness=100.0)
-    back = C.to_rule(C.from_rule(rule), rule)
-    for name in ("upper_threshold", "lower_threshold", "hold_time", "roll_rate_gain"):
-        assert abs(float(getattr(back, name)) / getattr(rule, name) - 1) < 1e-12
+    # the unconstrained coordinates of `optimise_switching` map back to the same rule, over any subset of names
+    rule = C.SwitchingRule(
+        upper_threshold=1.3,
+        lower_threshold=0.4,
+        hold_time=0.7,
+        roll_rate_gain=0.2,
+        steering_gain=3.0,
+        steering_rate_gain=0.05,
+        sharpness=100.0,
+    )
+    for names in (C.SWITCHING_PARAMETERS, ("upper_threshold", "lower_ratio", "hold_time", "roll_rate_gain")):
+        base = rule.replace(steering_gain=7.0) if "steering_gain" not in names else rule.replace(steering_gain=1.0)
+        back = C.to_rule(C.from_rule(rule, names), base, names)
+        for name in ("upper_threshold", "lower_threshold", "hold_time", "roll_rate_gain"):
+            assert abs(float(getattr(back, name)) / getattr(rule, name) - 1) < 1e-12
+        # a gain that is not named keeps the base's value
+        assert float(back.steering_gain) == pytest.approx(3.0 if "steering_gain" in names else 7.0, rel=1e-12)
     assert C.rule_json(back)["hold_time_s"] == pytest.approx(0.7, rel=1e-12)
+    assert C.rule_from_json(C.rule_json(rule)) == rule
+    with pytest.raises(ValueError, match="names"):
+        C.from_rule(rule, ("upper_threshold", "hold_time"))
+    with pytest.raises(ValueError, match="switching.steering_gain"):
+        C.from_rule(rule.replace(steering_gain=0.0))
+
+
+def test_optimise_switching_descends_and_keeps_the_best_hard_iterate():
+    # a synthetic objective with a known minimum (no simulation): the relaxed rule's J is smooth, the "hard" one
+    # adds a penalty, so the selected iterate is the best by the hard score, not the last
+    target = {"upper_threshold": 1.2, "hold_time": 0.4, "steering_gain": 2.0}
+
+    def objective(rule):
+        j = sum((jnp.log(getattr(rule, k)) - np.log(v)) ** 2 for k, v in target.items())
+        return j + (0.0 if rule.relaxed else 0.5 * jnp.abs(rule.roll_rate_gain - 0.05))
+
+    start = C.SwitchingRule(
+        upper_threshold=2.0,
+        lower_threshold=1.0,
+        hold_time=1.0,
+        roll_rate_gain=0.05,
+        steering_gain=1.0,
+        steering_rate_gain=0.02,
+    )
+    rule, history, best = C.optimise_switching(objective, start, 40, learning_rate=0.05)
+    hard = [h["hard_objective"] for h in history]
+    assert len(history) == 41 and best == int(np.argmin(hard))
+    assert hard[best] < 0.2 * hard[0]
+    assert not rule.relaxed and rule.upper_threshold < start.upper_threshold
+    # the relaxed objective's gradient is the one Adam used: zero in the untargeted lower-threshold ratio
+    assert abs(history[0]["gradient"][1]) < 1e-12
+
+
+def test_design_variables_from_the_design_json_and_the_default_design():
+    data = {
+        "handling": {"accumulator_1_volume_m3": 1.294e-4, "damper_1_coefficient_N_s_per_m": 14990.0},
+        "ride": {"accumulator_2_volume_m3": 3e-4, "damper_2_coefficient_N_s_per_m": 1000.0},
+    }
+    assert C.design_variables(data) == C.DEFAULT_DESIGN
+    with pytest.raises(ValueError, match="damper_2_coefficient_N_s_per_m"):
+        C.design_variables({"handling": data["handling"], "ride": {"accumulator_2_volume_m3": 3e-4}})
+    strut = C.design_strut(C.DEFAULT_DESIGN)
+    assert strut.levelling and not C.design_strut(C.DEFAULT_DESIGN, levelling=False).levelling
+
+
+def test_ride_roll_stability_against_coolprop():
+    # the ride setting's slow roll stiffness over the gravity moment, against the same sum with CoolProp's
+    # isothermal (dP/drho)_T for nitrogen (the reference equation of state)
+    cp = pytest.importorskip("CoolProp.CoolProp")
+    from hpsjax.strut import charge
+
+    strut = C.design_strut(C.DEFAULT_DESIGN)
+    ch = charge(strut, VEHICLE.strut_load(VEHICLE.sprung_mass)[0])
+    p, t = float(ch.static_pressure), 293.15
+    rho = cp.PropsSI("Dmass", "P", p, "T", t, "Nitrogen")
+    dp_drho = cp.PropsSI("d(P)/d(Dmass)|T", "P", p, "T", t, "Nitrogen")
+    volume = float(np.sum(ch.static_volumes))
+    k = float(strut.piston_area) ** 2 * rho * dp_drho / volume  # A^2 |dP/dV| at constant T and gas mass
+    s, track = VEHICLE.track_width, VEHICLE.track_width  # struts at the track
+    k_struts, k_tyres = k * s**2 / 2, VEHICLE.tyre_stiffness * track**2 / 2
+    expected = (
+        k_struts * k_tyres / (k_struts + k_tyres) / (VEHICLE.sprung_mass * 9.81 * VEHICLE.cg_height_above_roll_axis)
+    )
+    margin = C.ride_roll_stability(VEHICLE, strut)
+    assert margin == pytest.approx(expected, rel=5e-3)
+    assert margin > 1.5
+    # a 2 L accumulator 2 (the quarter-car ride study's bound) is unstable: the scenario says so
+    soft = dict(C.DEFAULT_DESIGN, accumulator_2_volume=2e-3)
+    assert C.ride_roll_stability(VEHICLE, C.design_strut(soft)) < 0.5
+    with pytest.warns(UserWarning, match="statically unstable in roll"):
+        C.scenario(dt=4e-3, straight_time=0.5, design=soft)
+
+
+def test_full_vehicle_strut_positions_and_the_measured_steering_channel():
+    from hpsjax.full_vehicle import defender_110
+
+    vehicle, _ = defender_110()
+    y = np.asarray(C.lateral_positions(vehicle))
+    spacing = np.broadcast_to(np.asarray(vehicle.strut_spacing, dtype=float), (2,))
+    np.testing.assert_allclose(y, 0.5 * spacing[[0, 0, 1, 1]] * np.array([1, -1, 1, -1]), rtol=1e-12)
+    # the channel from a measured road-wheel angle: a_delta = G delta, its rate the backward difference
+    gain, dt = 55.9, 1e-3
+    sensors = C.SensorModel(low_pass_time_constant=1e-12).noiseless()
+    p = C.parameters(vehicle, dt, sensors=sensors, steering_acceleration_gain=gain)
+    state = C.initial_state(4)
+    angles = [0.0, 0.01, 0.025, 0.02]
+    for k, delta in enumerate(angles):
+        meas = hand_measurements(np.zeros(4), np.zeros(4))._replace(steering_angle=jnp.asarray(delta))
+        sensed = C.sense(meas, state, p)
+        previous = angles[k - 1] if k else 0.0
+        np.testing.assert_allclose(
+            np.asarray(sensed.steering), [gain * delta, gain * (delta - previous) / dt], rtol=1e-9
+        )
+        state = C._advance(state, sensed)
+    with pytest.raises(ValueError, match="steering_acceleration_gain"):
+        C.parameters(vehicle, dt, steering_acceleration_gain=-1.0)
