@@ -25,7 +25,7 @@ Cases (roll plane): road seeds (`--seeds`, default 1, 2, 3) x axle sprung masses
 1050, 1200, 1350 kg; 1200 kg, the nominal load, is always included); the accumulators are charged at 1200 kg and
 the struts levelled (`Strut.levelling`: the ride height is restored at every load). Training cases: one of each
 seed and each load, (1, 1200), (2, 1350), (3, 1050) for the defaults (`training_labels`); the others are held out.
-Full vehicle: road seeds 1, 2, 3 at the preset's load; seed 1 trains, 2 and 3 are held out.
+Full vehicle: road seeds 1, 2, 3, 4 at the preset's load; the first half (1, 2) train, the others are held out.
 
 Optimisation (`hpsjax.control.optimise_switching`): the hard rules of `START_GRID` are scored on the training
 cases and the best one starts Adam (optax) on the relaxed (sigmoid) rule, with forward-mode gradients through the
@@ -85,7 +85,7 @@ SEEDS = (1, 2, 3)
 SPRUNG_MASSES = (1050.0, 1200.0, 1350.0)  # kg per axle; the accumulators are charged at 1200 kg, levelled
 NOMINAL_MASS = 1200.0
 NOISE_SEED = 2026
-FULL_VEHICLE_SEEDS = (1, 2, 3)  # road seeds of the full vehicle's cases; the first is the training case
+FULL_VEHICLE_SEEDS = (1, 2, 3, 4)  # road seeds of the full vehicle's cases; the first half train
 
 
 @dataclasses.dataclass(frozen=True)
@@ -495,7 +495,7 @@ def main(argv=None) -> int:
         labels = None  # set from the cases (the vehicle's own mass)
         cases = make_full_vehicle_cases(seeds, FINAL, dt=dt, straight=straight)
         labels = list(cases.labels)
-        training = [labels[0]]
+        training = labels[: max(1, len(labels) // 2)]
         nominal = labels[0]
     else:
         if NOMINAL_MASS not in masses:

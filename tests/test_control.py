@@ -491,3 +491,45 @@ def test_full_vehicle_strut_positions_and_the_measured_steering_channel():
         state = C._advance(state, sensed)
     with pytest.raises(ValueError, match="steering_acceleration_gain"):
         C.parameters(vehicle, dt, steering_acceleration_gain=-1.0)
+
+
+def test_full_vehicle_switching_closes_every_valve_3_on_the_drivers_steer():
+    # the full vehicle passes its road-wheel angle to the controller (Measurements.steering_angle): a rule led by
+    # the steering channel closes valve 3 of all four struts once k_d V^2 delta/L crosses the threshold
+    from hpsjax.full_vehicle import defender_110, road_excitation
+
+    vehicle, strut = defender_110()
+    strut = strut.replace(valve_time_constant=0.04)
+    speed, dt, n = 12.5, 2e-3, 400
+    t0, rise, peak = 0.2, 0.3, 0.02  # s, s, rad
+
+    def steer(t):
+        x = jnp.clip((t - t0) / rise, 0.0, 1.0)
+        return peak * 0.5 * (1 - jnp.cos(jnp.pi * x))
+
+    ex = road_excitation(vehicle, dt, n, speed, steering=steer)
+    gain = speed**2 / float(vehicle.wheelbase)
+    rule = C.SwitchingRule(upper_threshold=2.8, lower_threshold=1.4, hold_time=1.0, steering_gain=5.0)
+    sensors = dataclasses.replace(C.SensorModel().noiseless(), lateral_accelerometer="path")
+    p = C.parameters(vehicle, dt, switching=rule, sensors=sensors, steering_acceleration_gain=gain)
+    traj = simulate(
+        vehicle,
+        strut,
+        ex,
+        dt,
+        controller=C.switching,
+        controller_params=p,
+        controller_state=C.initial_state(4),
+        outputs=("valves", "steering_angle", "lateral_acceleration"),
+    )
+    valves = np.asarray(traj.history["valves"])  # (4, 3, N)
+    commands = np.asarray(traj.history["commands"])
+    assert commands.shape == (4, 3, n) and np.all(commands == commands[:1])  # one rule, all four corners
+    t = dt * np.arange(n)
+    # the time at which the steering channel alone reaches the threshold (5 ms filter: a step later at most)
+    crossing = t[np.argmax(rule.steering_gain * gain * np.asarray(traj.history["steering_angle"]) > 2.8)]
+    assert np.max(np.abs(np.asarray(traj.history["lateral_acceleration"])[t <= crossing])) < 0.5
+    closed = [t[np.argmax(valves[i, 2] < 0.1)] for i in range(4)]
+    assert np.all(valves[:, 2, t < crossing] == 1.0)
+    for c in closed:  # 0 -> 90 % closed in tau ln 10 = 92 ms, plus the detection
+        assert crossing < c <= crossing + 0.04 * math.log(10) + 3 * dt, (crossing, closed)
