@@ -17,6 +17,7 @@ jax.config.update("jax_enable_x64", True)
 
 SLOW = (
     "tests/test_benchmark.py",
+    "tests/test_control.py::test_full_vehicle_switching_closes_every_valve_3_on_the_drivers_steer",
     "tests/test_control.py::test_gradients_of_the_scenario_score_match_central_differences",
     "tests/test_control.py::test_vmap_over_switching_parameters_equals_a_loop",
     "tests/test_design.py::test_constraint_handling_keeps_the_design_feasible",
