@@ -855,6 +855,21 @@ class Scenario(_Windows):
         return self.manoeuvre.start_time, self.manoeuvre.exit_time
 
 
+def _check_ride_roll_stability(vehicle: RollPlane, strut: Strut) -> None:
+    """Warn (with the numbers) when the ride setting is statically unstable in roll (`ride_roll_stability` < 1)."""
+    stability = ride_roll_stability(vehicle, strut)
+    if stability < 1.0:
+        warnings.warn(
+            f"the ride setting (valve 3 open) is statically unstable in roll: its slow roll stiffness is "
+            f"{stability:.2f} times the gravity moment m g h' = {float(vehicle.sprung_mass * GRAVITY):.0f} N x "
+            f"{float(vehicle.cg_height_above_roll_axis):.2f} m per rad (accumulators "
+            f"{float(strut.accumulator_volumes[0]) * 1e3:.3g} + {float(strut.accumulator_volumes[1]) * 1e3:.3g} L, "
+            f"piston area {float(strut.piston_area) * 1e4:.3g} cm^2), so the body leans onto its end stops on the "
+            f"straight road; use a smaller accumulator 2 (control.ride_roll_stability)",
+            stacklevel=3,
+        )
+
+
 def lateral_response(steer_acceleration, sample_time: float, time_constant: float | None) -> np.ndarray:
     """The vehicle's lateral acceleration a_y = a_delta/(1 + tau_y s) from its steering a_delta, zero initial state.
 
@@ -942,17 +957,7 @@ def scenario(
             roll_inertia=vehicle.roll_inertia * float(sprung_mass) / vehicle.sprung_mass,
         )
     strut = strut or design_strut(design or DEFAULT_DESIGN)
-    stability = ride_roll_stability(vehicle, strut)
-    if stability < 1.0:
-        warnings.warn(
-            f"the ride setting (valve 3 open) is statically unstable in roll: its slow roll stiffness is "
-            f"{stability:.2f} times the gravity moment m g h' = {float(vehicle.sprung_mass * GRAVITY):.0f} N x "
-            f"{float(vehicle.cg_height_above_roll_axis):.2f} m per rad (accumulators "
-            f"{float(strut.accumulator_volumes[0]) * 1e3:.3g} + {float(strut.accumulator_volumes[1]) * 1e3:.3g} L, "
-            f"piston area {float(strut.piston_area) * 1e4:.3g} cm^2), so the body leans onto its end stops on the "
-            f"straight road; use a smaller accumulator 2 (control.ride_roll_stability)",
-            stacklevel=2,
-        )
+    _check_ride_roll_stability(vehicle, strut)
     dlc = double_lane_change(speed, start_time=straight_time, settle_time=straight_time)
     n = int(round(dlc.duration / dt))
     left, right = two_track_iso8608(road_class, dlc.speed * dlc.duration + 10.0, vehicle.track_width, seed=seed)

@@ -444,14 +444,13 @@ def test_ride_roll_stability_against_coolprop():
     # the ride setting's slow roll stiffness over the gravity moment, against the same sum with CoolProp's
     # isothermal (dP/drho)_T for nitrogen (the reference equation of state)
     cp = pytest.importorskip("CoolProp.CoolProp")
-    from hpsjax.strut import charge
-
     strut = C.design_strut(C.DEFAULT_DESIGN)
-    ch = charge(strut, VEHICLE.strut_load(VEHICLE.sprung_mass)[0])
-    p, t = float(ch.static_pressure), 293.15
+    # at the nominal load the gas sits at the design volumes, at p_atm + F/A
+    load = VEHICLE.sprung_mass * 9.81 / 2
+    p, t = float(strut.atmospheric_pressure) + load / float(strut.piston_area), 293.15
     rho = cp.PropsSI("Dmass", "P", p, "T", t, "Nitrogen")
     dp_drho = cp.PropsSI("d(P)/d(Dmass)|T", "P", p, "T", t, "Nitrogen")
-    volume = float(np.sum(ch.static_volumes))
+    volume = sum(C.DEFAULT_DESIGN[k] for k in ("accumulator_1_volume", "accumulator_2_volume"))
     k = float(strut.piston_area) ** 2 * rho * dp_drho / volume  # A^2 |dP/dV| at constant T and gas mass
     s, track = VEHICLE.track_width, VEHICLE.track_width  # struts at the track
     k_struts, k_tyres = k * s**2 / 2, VEHICLE.tyre_stiffness * track**2 / 2
@@ -465,7 +464,7 @@ def test_ride_roll_stability_against_coolprop():
     soft = dict(C.DEFAULT_DESIGN, accumulator_2_volume=2e-3)
     assert C.ride_roll_stability(VEHICLE, C.design_strut(soft)) < 0.5
     with pytest.warns(UserWarning, match="statically unstable in roll"):
-        C.scenario(dt=4e-3, straight_time=0.5, design=soft)
+        C._check_ride_roll_stability(VEHICLE, C.design_strut(soft))  # what `scenario` calls
 
 
 def test_full_vehicle_strut_positions_and_the_measured_steering_channel():
