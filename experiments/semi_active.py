@@ -483,12 +483,17 @@ def main(argv=None) -> int:
     _common.check_outputs(args)
     if args.steps is not None and args.steps < 0:
         raise _common.ExperimentError(f"--steps = {args.steps} must be >= 0")
+    if args.levers and args.vehicle == "full":
+        raise _common.ExperimentError("--levers runs on the roll plane only")
     t0 = time.perf_counter()
     dt, straight = (2e-3, 4.0) if args.quick else (1e-3, 10.0)
     steps = args.steps if args.steps is not None else (8 if args.quick else 12)
     full = args.vehicle == "full"
     default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
-    seeds = tuple(int(x) for x in _float_list(args.seeds)) if args.seeds else default_seeds
+    seeds = _float_list(args.seeds) if args.seeds else default_seeds
+    if any(x != int(x) for x in seeds):
+        raise _common.ExperimentError(f"--seeds must be whole numbers, got {args.seeds!r}")
+    seeds = tuple(int(x) for x in seeds)
     masses = _float_list(args.sprung_masses) if args.sprung_masses else SPRUNG_MASSES
     design = control.read_design(args.design)
     if full:
@@ -508,8 +513,6 @@ def main(argv=None) -> int:
     nominal_index = labels.index(nominal)
 
     if args.levers:
-        if full:
-            raise _common.ExperimentError("--levers runs on the roll plane only")
         steps = args.steps if args.steps is not None else 3
         with Progress(len(LEVERS) * (steps + 2), "semi-active levers") as bar:
             levers = lever_table(args, dt, straight, design, steps, bar)
