@@ -1,17 +1,23 @@
 """The 4S4 design study: handling, then ride, then the Monte Carlo over vehicle loads.
 
 1. handling: accumulator 1 volume and damper 1 (valve 3 and bypass valves closed), RMS roll angle in an ISO 3888-1
-   double lane change on the roll-plane half car;
-2. ride: accumulator 2 volume and damper 2 with the handling result fixed (valve 3 and bypass valves open),
-   Wk-weighted RMS vertical acceleration of the quarter car on the Belgian-paving proxy;
-3. Monte Carlo: both objectives over sampled loads (empty to gross vehicle mass) at the optimum designs, robust
+   double lane change: on the roll-plane half car (the lane change's lateral acceleration prescribed), or with
+   `--vehicle full` on the full vehicle (`hpsjax.defender_110`, the same strut at all four corners) driven through
+   the cone course by the preview driver (RMS roll on the course; no cone may be struck);
+2. ride: accumulator 2 volume and damper 2 with the handling result fixed (valve 3 open, bypass valve 1 open,
+   bypass valve 2 closed: `ride.RIDE_BYPASS_VALVES`), Wk-weighted RMS vertical acceleration on the Belgian-paving
+   proxy: of the quarter car, or of the full vehicle's CG over four wheel paths (rear wheels delayed);
+3. Monte Carlo: both objectives over sampled loads (empty to gross vehicle mass) at the optimum designs, of
+   levelled struts (the ride height restored by oil, the gas charge fixed at the nominal load), robust
    statistics and their gradients; optionally (--robust) re-optimise the ride design for the p95 over loads.
 
-    python optimise/design_4s4.py [--quick] [--json OUT] [--plot DIR] [--loads N] [--robust]
+    python optimise/design_4s4.py [--quick] [--vehicle roll-plane|full] [--json OUT] [--plot DIR] [--loads N]
+        [--robust]
 """
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -24,8 +30,17 @@ from hpsjax import design, plot
 from hpsjax._progress import Progress
 
 
-def montecarlo(h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_dir: str | None) -> dict:
-    dist = design.LoadDistribution()
+#: the full vehicle's sprung mass from kerb to gross vehicle mass, kg: Defender 110 kerb about 2,050 kg and GVM about
+#: 3,050 kg (`hpsjax.design.LoadDistribution`), less the 370 kg unsprung (`hpsjax.defender_110`); the payload is
+#: taken at the sprung CG (an assumption: the axle shares and inertias stay those of the preset)
+FULL_VEHICLE_LOADS = design.LoadDistribution(empty=1680.0, gross=2680.0)
+
+
+def montecarlo(
+    h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_dir: str | None, vehicle: str, prefix: str = ""
+) -> dict:
+    full = vehicle == "full"
+    dist = FULL_VEHICLE_LOADS if full else design.LoadDistribution()
     masses = dist.sample(n_loads, seed=2026)
     hd = {
         "accumulator_1_volume": h["accumulator_1_volume_m3"],
@@ -35,22 +50,28 @@ def montecarlo(h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_d
         "accumulator_2_volume": r["accumulator_2_volume_m3"],
         "damper_2_coefficient": r["damper_2_coefficient_N_s_per_m"],
     }
-    hs = design.handling_study(dt=2e-3 if quick else 1e-3)
-    rs = design.ride_study(hd, duration=6.0 if quick else 10.0)
-    with Progress(4 + robust, "loads") as bar:  # each step compiles, then sweeps
+    hs = handling.study(quick, vehicle)
+    rs = ride.study(quick, hd, vehicle)
+    # the roll-plane model carries one axle: twice the corner's share of the sprung mass; the full vehicle all
+    handling_masses = masses if full else 2 * masses
+    # the gradient of the p95 over loads costs a compilation of its own: left out of the full vehicle's quick run
+    gradient_loads = 0 if full and quick else min(n_loads, 64)
+    with Progress(3 + (gradient_loads > 0) + robust, "loads") as bar:  # each step compiles, then sweeps
         ride_sweep = design.load_sweep(rs, rd, masses)
         bar.update(note="ride")
-        # the roll-plane model carries one axle: twice the corner's share of the sprung mass
-        handling_sweep = design.load_sweep(hs, hd, 2 * masses)
+        handling_sweep = design.load_sweep(hs, hd, handling_masses)
         bar.update(note="handling")
-        p95, p95_grad = design.robust_gradient(rs, rd, masses[: min(n_loads, 64)], "p95")
-        bar.update(note="gradient of p95")
+        gradient = None
+        if gradient_loads:
+            p95, p95_grad = design.robust_gradient(rs, rd, masses[:gradient_loads], "p95")
+            gradient = {"value": p95, "gradient": p95_grad, "loads_used": int(gradient_loads)}
+            bar.update(note="gradient of p95")
         shift = design.optimum_versus_load(
             rs,
             rd,
             "damper_2_coefficient",
-            np.linspace(dist.empty, dist.gross, 6 if quick else 12),
-            n=9 if quick else 15,
+            np.linspace(dist.empty, dist.gross, 3 if full and quick else 6 if quick else 12),
+            n=5 if full and quick else 9 if quick else 15,
         )
         bar.update(note="optimum vs load")
         robust_result = None
@@ -65,30 +86,29 @@ def montecarlo(h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_d
             }
             bar.update(note="robust optimum")
     metric = ride_sweep["metric"]
-    warnings = design.load_warnings(rs, rd, masses) + design.load_warnings(hs, hd, 2 * masses)
+    warnings = design.load_warnings(rs, rd, masses) + design.load_warnings(hs, hd, handling_masses)
     out = {
         "loads": int(n_loads),
         "load_distribution": {
             "empty_sprung_mass_kg": dist.empty,
             "gross_sprung_mass_kg": dist.gross,
             "payload_fraction": f"Beta({dist.a}, {dist.b})",
-            "per": "quarter-car corner",
+            "per": "whole sprung body (payload at the sprung CG)" if full else "quarter-car corner",
+            "struts": "levelled (oil restores the ride height; gas charge fixed at the nominal load)",
         },
         "objective_name": rs.metric_name,
         "warnings": warnings,
         "mean": float(np.mean(metric)),
         "p95": float(np.quantile(metric, 0.95)),
         "feasible_fraction": float(np.mean(ride_sweep["feasible"])),
-        "gradient_of_p95_penalised_objective": {
-            "value": p95,
-            "gradient": p95_grad,
-            "loads_used": int(min(n_loads, 64)),
-        },
+        "gradient_of_p95_penalised_objective": gradient,
         "handling": {
             "objective_name": hs.metric_name,
             "mean": float(np.mean(handling_sweep["metric"])),
             "p95": float(np.quantile(handling_sweep["metric"], 0.95)),
             "feasible_fraction": float(np.mean(handling_sweep["feasible"])),
+            "sprung_mass_kg": handling_masses.tolist(),
+            "per_load_objective": handling_sweep["metric"].tolist(),
         },
         "optimum_versus_load": shift,
         "robust_ride_design": robust_result,
@@ -103,10 +123,10 @@ def montecarlo(h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_d
                 "RMS roll angle (handling)": (np.degrees(handling_sweep["metric"]), "deg"),
             },
             "Distribution over sampled vehicle loads at the optimum designs",
-            d / "montecarlo_distributions.png",
+            d / f"{prefix}montecarlo_distributions.png",
         )
-        plot.optimum_versus_load(shift, d / "optimum_versus_load.png")
-        out["figures"] = [str(d / "montecarlo_distributions.png"), str(d / "optimum_versus_load.png")]
+        plot.optimum_versus_load(shift, d / f"{prefix}optimum_versus_load.png")
+        out["figures"] = [str(d / f"{prefix}montecarlo_distributions.png"), str(d / f"{prefix}optimum_versus_load.png")]
     return out
 
 
@@ -114,19 +134,28 @@ def main() -> None:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--loads", type=int, help="number of sampled loads (default 64 quick, 1024 full)")
     p.add_argument("--robust", action="store_true", help="also optimise the ride design for the p95 over loads")
+    p.add_argument(
+        "--vehicle",
+        choices=handling.VEHICLES,
+        default="roll-plane",
+        help="roll-plane (default; quarter car for ride) or full",
+    )
     args = p.parse_args()
-    n_loads = args.loads or (64 if args.quick else 1024)
+    full = args.vehicle == "full"
+    n_loads = args.loads or ((16 if full else 64) if args.quick else (128 if full else 1024))
     if n_loads < 2:
         raise ValueError(f"--loads = {n_loads} must be at least 2")
-    t0 = time.perf_counter()
-    h = handling.run(args.quick, args.plot)
+    _common.check_outputs(args)
+    t0, cpu0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()[0]
+    prefix = "full_vehicle_" if full else ""
+    h = handling.run(args.quick, args.plot, args.vehicle, prefix)
     hd = {
         "accumulator_1_volume": h["accumulator_1_volume_m3"],
         "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"],
     }
-    r = ride.run(args.quick, hd, args.plot)
-    mc = montecarlo(h, r, n_loads, args.quick, args.robust, args.plot)
-    wall = time.perf_counter() - t0
+    r = ride.run(args.quick, hd, args.plot, args.vehicle, prefix)
+    mc = montecarlo(h, r, n_loads, args.quick, args.robust, args.plot, args.vehicle, prefix)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     rows = [
         (
             "handling",
@@ -165,10 +194,23 @@ def main() -> None:
             print(f"warning ({name}): {w}")
     for w in mc["warnings"]:
         print(f"warning (Monte Carlo): {w}")
-    print(f"wall time {wall:.1f} s")
+    if full:
+        print(f"handling: {h['cone_strikes']} cone(s) struck at the optimum ({h['start_cone_strikes']} at the start)")
+    print(f"wall time {wall:.1f} s, process CPU time {cpu:.1f} s")
     if args.json:
         _common.write_json(
-            args.json, {"handling": h, "ride": r, "montecarlo": mc, "wall_time_s": wall, "quick": bool(args.quick)}
+            args.json,
+            {
+                "vehicle": args.vehicle,
+                "handling": h,
+                "ride": r,
+                "montecarlo": mc,
+                "wall_time_s": wall,
+                "process_cpu_time_s": cpu,
+                "load_average_1min_start": load0,
+                "load_average_1min_end": os.getloadavg()[0],
+                "quick": bool(args.quick),
+            },
         )
 
 

@@ -17,6 +17,7 @@ SLOW = (
     "tests/test_control.py::test_gradients_of_the_scenario_score_match_central_differences",
     "tests/test_control.py::test_vmap_over_switching_parameters_equals_a_loop",
     "tests/test_design.py::test_constraint_handling_keeps_the_design_feasible",
+    "tests/test_design.py::test_full_vehicle_design_script_quick",
     "tests/test_design.py::test_load_statistics_and_robust_gradient",
     "tests/test_design.py::test_objective_gradient_matches_central_differences_and_forward_equals_reverse",
     "tests/test_design.py::test_optimise_command_and_simulate_with_its_design",

@@ -1,5 +1,7 @@
 """Design studies: variables by path, gradients (finite differences, forward = reverse), optimiser, constraints,
-grid cross-check, loads, warnings, files."""
+grid cross-check, loads, warnings, files, the full vehicle."""
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -288,6 +290,45 @@ def test_warning_for_an_optimum_at_a_bound():
     (warning,) = diagnostics.bound_warnings(study, at)
     assert "upper bound of accumulator_2_volume" in warning and "0.001" in warning
     assert diagnostics.bound_warnings(study, X0) == []
+    # a bound that is a physical limit says so instead of asking for a wider box
+    volume, damper = RIDE_VARIABLES
+    limited = short_ride_study(variables=(dataclasses.replace(volume, reason="package space: 1 L"), damper))
+    (warning,) = diagnostics.bound_warnings(limited, at)
+    assert "the bound is physical (package space: 1 L)" in warning and "widen" not in warning
+
+
+def test_ride_preset_bypass_setting_unmasks_damper_2():
+    """The 4S4 ride setting with both bypass valves open masks damper 2 (the strut's damping spans 634-1274 N s/m
+    over 1-15 kN s/m); `ride_study(bypass_valves_open=(1, 0))` leaves branch 2's damping to damper 2."""
+    open_both = design.ride_study(duration=0.1)
+    assert open_both.strut.bypass_valves_open == (1.0, 1.0)
+    assert any("bypass valve 2" in w for w in diagnostics.masking_warnings(open_both, open_both.box.centre()))
+    closed_2 = design.ride_study(duration=0.1, bypass_valves_open=(1.0, 0.0))
+    assert closed_2.strut.bypass_valves_open == (1.0, 0.0) and closed_2.strut.valve3_open == 1.0
+    assert diagnostics.masking_warnings(closed_2, closed_2.box.centre()) == []
+    with pytest.raises(ValueError, match="bypass_valves_open"):
+        design.ride_study(duration=0.1, bypass_valves_open=(1.0, 1.5))
+
+
+def test_full_stroke_constraint_at_the_gross_load():
+    """`Constraints(full_stroke_sprung_mass=...)`: the full-stroke pressure is also limited at the heaviest load,
+    where the levelled strut's gas (charged at the nominal load, ride height restored by oil) is compressed to
+    p = load/A in a smaller volume; checked against `charge` + `full_stroke_pressure` computed directly."""
+    from hpsjax.strut import charge
+
+    strut = strut50(valve3_open=0.0, bypass_valves_open=(0.0, 0.0), levelling=True)
+    nominal, gross = 600.0, 760.0  # kg
+    study = short_ride_study(strut=strut, constraints=design.Constraints(full_stroke_sprung_mass=gross), batch=1)
+    x = {"accumulator_2_volume": 0.3e-3, "damper_2_coefficient": 4000.0}
+    _, aux = study.evaluate_one(x)
+    g = 9.81
+    laden = charge(study.apply(x), nominal * g, gross * g)
+    assert float(laden.static_offset) == 0.0  # levelled
+    expected = float(design.full_stroke_pressure(study.apply(x), laden))
+    at_nominal = float(design.full_stroke_pressure(study.apply(x), charge(study.apply(x), nominal * g)))
+    assert expected > 1.3 * at_nominal
+    assert aux["full_stroke_pressure"] == pytest.approx(expected, rel=1e-12)
+    assert aux["constraint_values"]["stroke"] == pytest.approx(expected / 40e6 - 1.0, rel=1e-12)
 
 
 def test_warning_for_static_damping_and_frequency_outside_the_usual_range():
@@ -419,3 +460,92 @@ def test_bad_design_tables_fail_in_one_line(tmp_path, capsys, table, message):
     assert main(["optimise", str(_design_config(tmp_path, table))]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("hpsjax optimise: error: [design]") and message in err and "\n" not in err
+
+
+# ----- the full vehicle --------------------------------------------------------------------------------------
+
+
+def test_study_simulates_the_full_vehicle_and_checks_every_corner():
+    """A `Study` on `FullVehicle` (issue 13): its metric is the full vehicle's own (`simulate` + its metrics), its
+    batch evaluation equals single evaluations, and the static state and full-stroke constraint are those of the
+    more heavily loaded rear struts."""
+    from hpsjax import full_vehicle as fv
+    from hpsjax.strut import charge
+
+    vehicle, strut = fv.defender_110()
+    strut = strut.replace(levelling=True)
+    excitation = fv.road_excitation(vehicle, DT, 150, 5.0, HalfCosineBump(0.03, 1.0, 0.3))
+    study = design.Study(
+        vehicle=vehicle,
+        strut=strut,
+        excitation=excitation,
+        dt=DT,
+        variables=design.handling_variables(),
+        metric="wk_rms_seat_acceleration",  # a metric only the full vehicle has
+        batch=2,
+    )
+    x = {"accumulator_1_volume": 0.16e-3, "damper_1_coefficient": 6000.0}
+    j, aux = study.evaluate_one(x)
+    assert aux["feasible"] and j == pytest.approx(aux["metric"], rel=1e-12)  # no constraint active
+    reference = fv.summary_metrics(simulate(vehicle, study.apply(x), excitation, DT), DT)
+    assert aux["metric"] == pytest.approx(float(reference["wk_rms_seat_acceleration"]), rel=1e-10)
+    assert aux["max_compression"] == pytest.approx(float(reference["max_compression"]), rel=1e-10)
+    # a batch of three in calls of two (the second padded) equals one evaluation per load, in order
+    masses = np.array([2300.0, 2680.0, 2500.0])
+    batch = study.evaluate_batch({k: np.full(3, v) for k, v in x.items()}, masses)[0]
+    single = [study.evaluate_one(x, m)[0] for m in masses]
+    np.testing.assert_allclose(batch, single, rtol=1e-12)
+    assert single[1] == pytest.approx(j, rel=1e-12) and single[0] != pytest.approx(j, rel=1e-6)
+    # static state: the rear struts (1,850 kg axle at GVM) have the highest full-stroke pressure
+    state = study.static_state(x)
+    assert state["strut"] in (2, 3)
+    rear_load = float(vehicle.strut_load(vehicle.sprung_mass)[2])
+    ch = charge(study.apply(x), rear_load)
+    assert state["static_pressure_Pa"] == pytest.approx(float(ch.static_pressure), rel=1e-12)
+    front = charge(study.apply(x), float(vehicle.strut_load(vehicle.sprung_mass)[0]))
+    assert state["full_stroke_pressure_Pa"] > float(design.full_stroke_pressure(study.apply(x), front))
+    assert aux["full_stroke_pressure"] == pytest.approx(state["full_stroke_pressure_Pa"], rel=1e-12)
+
+
+def test_full_vehicle_design_script_quick(tmp_path):
+    """`optimise/design_4s4.py --vehicle full --quick` end to end (slow: about 6 minutes on 2 cores): the JSON's
+    handling and ride sections with the static state, the grid, the cone strikes and the Monte Carlo, and optima
+    that improve on the start."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "optimise" / "design_4s4.py"
+    out = tmp_path / "full.json"
+    done = subprocess.run(
+        [sys.executable, str(script), "--vehicle", "full", "--quick", "--loads", "4", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=1800,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["vehicle"] == "full" and result["quick"] is True
+    static_keys = (
+        "static_pressure_Pa",
+        "static_gas_temperature_K",
+        "connected_gas_volume_m3",
+        "piston_area_m2",
+        "stroke_to_bump_m",
+        "full_stroke_pressure_Pa",
+    )
+    for name in ("handling", "ride"):
+        section = result[name]
+        for key in (*static_keys, "design", "objective", "start_objective", "grid", "warnings", "feasible", "strut"):
+            assert key in section, (name, key)
+        assert section["objective"] < section["start_objective"]
+        assert section["objective"] <= section["grid"]["best_objective"] * 1.05
+        assert section["static_state_strut"] in ("RL", "RR")  # the heavier rear axle binds
+    h = result["handling"]
+    assert h["objective_name"] == "rms_roll_on_course" and isinstance(h["cone_strikes"], int)
+    assert h["feasible"] and h["full_stroke_pressure_Pa"] <= 40e6
+    mc = result["montecarlo"]
+    assert mc["loads"] == 4 and len(mc["per_load_objective"]) == 4 and 0.0 <= mc["handling"]["feasible_fraction"] <= 1.0
+    assert max(mc["sprung_mass_kg"]) <= 2680.0

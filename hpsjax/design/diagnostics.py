@@ -21,8 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax.design.loads import static_response
-from hpsjax.design.study import Study, full_stroke_pressure
-from hpsjax.simulation import make_setup
+from hpsjax.design.study import Study, full_stroke_pressure, strut_states
 from hpsjax.strut import equivalent_damping
 
 USUAL_DAMPING_RATIO = (0.15, 0.6)
@@ -85,9 +84,13 @@ def bound_warnings(study: Study, design: dict) -> list[str]:
         r = float(v.fraction(x))
         if r <= BOUND_FRACTION or r >= 1 - BOUND_FRACTION:
             side, bound = ("lower", v.lower) if r <= BOUND_FRACTION else ("upper", v.upper)
+            advice = (
+                f"the bound is physical ({v.reason})"
+                if v.reason
+                else "the best design may lie outside the box: widen it"
+            )
             out.append(
-                f"optimum at the {side} bound of {v.key}: {x:.4g} (bound {bound:.4g}, {v.scale} scale); the "
-                f"best design may lie outside the box: widen it"
+                f"optimum at the {side} bound of {v.key}: {x:.4g} (bound {bound:.4g}, {v.scale} scale); {advice}"
             )
     return out
 
@@ -152,11 +155,13 @@ def load_warnings(study: Study, design: dict, sprung_masses) -> list[str]:
     c = study.constraints
 
     def statics(m):
-        vehicle, strut = study.configure(design, m)
-        ch = jax.tree_util.tree_map(lambda x: x[0], make_setup(vehicle, strut).charge)
-        return ch.static_pressure, full_stroke_pressure(strut, ch), ch.static_offset
+        struts, ch = strut_states(*study.configure(design, m))
+        return ch.static_pressure, jax.vmap(full_stroke_pressure)(struts, ch), ch.static_offset
 
+    # every strut (the full vehicle's axles carry different loads): the worst one counts at each load
     p, p_stroke, offset = (np.asarray(x) for x in jax.jit(jax.vmap(statics))(jnp.asarray(masses)))
+    p, p_stroke = p.max(axis=-1), p_stroke.max(axis=-1)
+    sink, lift = offset.max(axis=-1), offset.min(axis=-1)
     strut = study.apply(design)
     margin = 0.0 if c.travel_margin is None else c.travel_margin
     checks = []
@@ -177,15 +182,15 @@ def load_warnings(study: Study, design: dict, sprung_masses) -> list[str]:
             )
     checks.append(
         (
-            offset > float(strut.bump_travel) - margin,
-            f"static position within {margin * 1e3:.3g} mm of the bump stop (offset up to {offset.max() * 1e3:.3g} mm)",
+            sink > float(np.min(strut.bump_travel)) - margin,
+            f"static position within {margin * 1e3:.3g} mm of the bump stop (offset up to {sink.max() * 1e3:.3g} mm)",
         )
     )
     checks.append(
         (
-            -offset > float(strut.rebound_travel) - margin,
+            -lift > float(np.min(strut.rebound_travel)) - margin,
             f"static position within {margin * 1e3:.3g} mm "
-            f"of the rebound stop (offset down to {offset.min() * 1e3:.3g} mm)",
+            f"of the rebound stop (offset down to {lift.min() * 1e3:.3g} mm)",
         )
     )
     out = []

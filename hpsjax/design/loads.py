@@ -20,7 +20,6 @@ from hpsjax._progress import Progress
 from hpsjax.design.optimiser import differentiable
 from hpsjax.design.study import Study, connected_gas_volume
 from hpsjax.gas import isentrope
-from hpsjax.parallel import chunked_vmap
 from hpsjax.simulation import make_setup
 from hpsjax.strut import equivalent_damping
 from hpsjax.vehicle import GRAVITY
@@ -67,23 +66,24 @@ def robust_objective(study: Study, sprung_masses, statistic: str = "p95") -> Cal
     return f
 
 
-def load_sweep(study: Study, design: dict, sprung_masses, *, chunk: int = 128, progress: bool = False) -> dict:
-    """Metric, penalised objective and feasibility of one design over many sprung masses (vmapped in chunks).
+def load_sweep(study: Study, design: dict, sprung_masses, *, chunk: int | None = None, progress: bool = False) -> dict:
+    """Metric, penalised objective and feasibility of one design over many sprung masses (vmapped in calls of
+    `chunk` loads, default `study.batch`: `Study.evaluate_batch`, the compiled function the grid shares).
 
-    For a roll-plane study the masses are per axle; for a quarter car per corner.
+    For a roll-plane study the masses are per axle; for a quarter car per corner; for a full vehicle the whole
+    sprung body (its CG kept where it is).
     """
+    if chunk is not None and chunk != study.batch:
+        study = study.replace(batch=chunk)
     masses = np.asarray(sprung_masses, dtype=float)
-
-    def one(m):
-        j, aux = study.evaluate(design, m)
-        return {"objective": j, "metric": aux["metric"], "feasible": aux["feasible"]}
-
+    designs = {k: np.full(masses.size, float(design[k])) for k in study.names}
     bar = Progress(masses.size, f"{study.name} loads") if progress else None
-    sweep = chunked_vmap(one, chunk, progress=None if bar is None else lambda k: bar.update(k))
     if bar is None:
-        return sweep(jnp.asarray(masses))
-    with bar:
-        return sweep(jnp.asarray(masses))
+        j, aux = study.evaluate_batch(designs, masses)
+    else:
+        with bar:
+            j, aux = study.evaluate_batch(designs, masses, progress=lambda k: bar.update(k))
+    return {"objective": j, "metric": aux["metric"], "feasible": aux["feasible"]}
 
 
 def robust_gradient(study: Study, design: dict, sprung_masses, statistic: str = "p95") -> tuple[float, dict]:
@@ -139,13 +139,11 @@ def optimum_versus_load(study: Study, design: dict, variable: str, sprung_masses
     the effective damping ratio of the given design at that mass: how the optimum shifts with load."""
     values = study.box.variable(variable).axis(n)
     masses = np.asarray(sprung_masses, dtype=float)
-
-    def one(m, v):
-        return study.objective({**design, variable: v}, m)
-
-    table = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(
-        jnp.asarray(masses), jnp.asarray(values)
-    )
+    # every (mass, value) pair in one batch through `Study.evaluate_batch` (the grid's compiled function)
+    mass_of, value_of = (a.ravel() for a in np.meshgrid(masses, values, indexing="ij"))
+    designs = {k: np.full(mass_of.size, float(design[k])) for k in study.names}
+    designs[variable] = value_of
+    table = study.evaluate_batch(designs, mass_of)[0].reshape(masses.size, values.size)
     table = np.nan_to_num(np.asarray(table), nan=np.inf)
     zeta = jax.jit(jax.vmap(lambda m: effective_damping_ratio(study, design, m)))(jnp.asarray(masses))
     return {

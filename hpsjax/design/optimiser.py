@@ -20,7 +20,6 @@ import optax
 
 from hpsjax._progress import Progress
 from hpsjax.design.study import Study
-from hpsjax.parallel import chunked_vmap
 
 
 def forward_mode_gradient(f: Callable) -> Callable:
@@ -104,10 +103,6 @@ class OptimisationResult:
         return self.study.configure(self.design)[0]
 
 
-def _plain(tree):
-    return jax.tree_util.tree_map(lambda a: np.asarray(a).tolist(), tree)
-
-
 def optimise(
     study: Study,
     start: dict | None = None,
@@ -174,12 +169,13 @@ def optimise(
         if bar is not None:
             bar.__exit__(None, None, None)
     design = {k: float(v) for k, v in box.to_design(u).items()}
-    final, aux = jax.jit(study.evaluate)(design)
+    # the study's own J at the nominal load, through the compiled function of the grid and the load sweeps
+    final, aux = study.evaluate_one(design)
     history.append({"iteration": len(history), "objective": float(final), "design": design})
     result = OptimisationResult(
         design=design,
         objective=float(final),
-        aux=_plain(aux),
+        aux=aux,
         history=history,
         evaluations=evaluations + 1,
         gradient=study.gradient_mode,
@@ -192,25 +188,25 @@ def optimise(
     return result
 
 
-def grid_search(study: Study, n: int = 15, *, chunk: int = 75, progress: bool = False) -> dict:
+def grid_search(study: Study, n: int = 15, *, chunk: int | None = None, progress: bool = False) -> dict:
     """Brute-force check: the penalised objective on an n x n (x ...) grid over the box (each variable on its
-    scale), vmapped in chunks (`hpsjax.parallel.chunked_vmap`). A diverged run (NaN) ranks last."""
+    scale), vmapped in calls of `chunk` designs (default `study.batch`: `Study.evaluate_batch`, the compiled
+    function that the load sweeps share). A diverged run (NaN) ranks last."""
     if n < 2:
         raise ValueError(f"grid size n = {n} must be at least 2")
+    if chunk is not None and chunk != study.batch:
+        study = study.replace(batch=chunk)
     points = study.box.grid(n)
     total = next(iter(points.values())).shape[0]
     shape = [n] * len(study.box.names)
     bar = Progress(total, f"{study.name} grid") if progress else None
-    sweep = chunked_vmap(
-        lambda d: (lambda j, aux: (j, aux["feasible"]))(*study.evaluate(d)),
-        chunk,
-        progress=None if bar is None else lambda k: bar.update(k),
-    )
+    masses = np.full(total, study.nominal_sprung_mass)
     if bar is not None:
         with bar:
-            values, feasible = sweep(points)
+            values, aux = study.evaluate_batch(points, masses, progress=lambda k: bar.update(k))
     else:
-        values, feasible = sweep(points)
+        values, aux = study.evaluate_batch(points, masses)
+    feasible = aux["feasible"]
     values = np.nan_to_num(values, nan=np.inf)
     best = int(np.argmin(values))
     return {

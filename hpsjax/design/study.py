@@ -11,6 +11,7 @@ smoothed constraint functions g_i <= 0):
     g_rebound  = smoothmax(-(x + x_0))/(rebound_travel - margin) - 1
     g_liftoff  = 1 - smoothmin(F_tyre)/(liftoff_margin * F_static)   (no tyre lift-off)
     g_stroke   = p_full_stroke/p_limit - 1                              (the whole bump stroke from rest)
+    g_cones    = lane_violation/lane_violation_scale                     (cone courses: no cone struck)
     g_bound    = metric/upper - 1 or 1 - metric/lower                  (user bounds on any summary metric)
 
 with smoothmax(y) = logsumexp(beta y)/beta over time (beta = 400, within 0.5 % of the maximum). Why a penalty and
@@ -20,7 +21,14 @@ is checked against the hard (non-smoothed) limits (`feasible`).
 
 The full-stroke pressure p_full_stroke is the gas pressure after a compression through the whole stroke left to
 the bump stop from the static state, fast enough to be adiabatic, in the strut's own gas model
-(`hpsjax.gas.isentrope`: the real-gas isentrope for `bwr-ee`).
+(`hpsjax.gas.isentrope`: the real-gas isentrope for `bwr-ee`), at the study's load and, where
+`Constraints.full_stroke_sprung_mass` is given, also at that (heaviest) load: a levelled strut's gas shrinks as the
+load grows, so a design whose full stroke just meets the limit at the nominal load exceeds it when laden.
+
+On a cone course (`Study.course`, the full vehicle driven through ISO 3888-1) the lane violation is the largest
+distance by which a corner of the body's footprint goes past a lane's cone line (`hpsjax.manoeuvre.course_result`,
+0 for a clean run); its penalty is max(0, g_cones)^2 without the inner margin (g_cones >= 0), and a design is
+feasible only with no cone struck.
 
 The study calls the simulator only through its public API (`hpsjax.simulation.simulate`, `summary_metrics`,
 `make_setup`); the metric names are those of `summary_metrics` (units in `hpsjax.simulation.METRIC_UNITS`).
@@ -29,13 +37,17 @@ The study calls the simulator only through its public API (`hpsjax.simulation.si
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from hpsjax import full_vehicle
 from hpsjax._checks import check_choice, check_positive
 from hpsjax.design.variables import Box, Variable, assign, check_path
+from hpsjax.full_vehicle import FullExcitation, FullVehicle, course_metrics
 from hpsjax.gas import isentrope
 from hpsjax.simulation import METRIC_UNITS, Excitation, make_setup, simulate, summary_metrics
 from hpsjax.strut import Strut
@@ -53,6 +65,14 @@ _OUTPUTS = (
     "gas_temperature",
     "gas_volume",
     "tyre_force",
+)
+#: what the full vehicle's metrics (`hpsjax.full_vehicle.summary_metrics`, `course_metrics`) read besides
+_FULL_OUTPUTS = _OUTPUTS + (
+    "body_velocity",
+    "lateral_acceleration",
+    "lateral_tyre_force",
+    "planar_position",
+    "yaw_rate",
 )
 _BETA = 400.0
 
@@ -85,6 +105,12 @@ class Constraints:
         travel_margin: clearance kept from each end stop, m.
         liftoff_margin: smallest tyre force allowed, as a fraction of the static tyre force.
         full_stroke: also limit the gas pressure after a full bump stroke from rest (`full_stroke_pressure`).
+        full_stroke_sprung_mass: a sprung mass (kg, as the study's vehicle counts it: per corner, per axle or the
+            whole body) at which the full-stroke pressure is limited too, besides the study's load: the heaviest
+            load the design must carry (e.g. the gross vehicle mass's share); `None`: only the study's load.
+        cone_strikes: on a cone course (`Study.course`), penalise the lane violation and call a design feasible
+            only with no cone struck.
+        lane_violation_scale: the lane violation that counts as g_cones = 1, m.
         bounds: bounds on summary metrics (`Bound`).
         penalty: weight mu of the quadratic penalty.
         inner_margin: the penalty acts on g_i + inner_margin, so that its optimum (which an exterior penalty
@@ -95,6 +121,9 @@ class Constraints:
     travel_margin: float | None = 0.005  # m
     liftoff_margin: float | None = 0.05  # (fraction of static tyre force)
     full_stroke: bool = True
+    full_stroke_sprung_mass: float | None = None  # kg
+    cone_strikes: bool = True
+    lane_violation_scale: float = 0.05  # m
     bounds: tuple[Bound, ...] = ()
     penalty: float = 1e3
     inner_margin: float = 2e-3
@@ -106,6 +135,9 @@ class Constraints:
             check_positive("travel_margin", self.travel_margin, "m")
         if self.liftoff_margin is not None:
             check_positive("liftoff_margin", self.liftoff_margin, "(fraction of static tyre force)")
+        if self.full_stroke_sprung_mass is not None:
+            check_positive("full_stroke_sprung_mass", self.full_stroke_sprung_mass, "kg")
+        check_positive("lane_violation_scale", self.lane_violation_scale, "m")
         check_positive("penalty", self.penalty, "(dimensionless)")
 
 
@@ -141,19 +173,34 @@ def full_stroke_pressure(strut: Strut, charge):
     return pressure + charge.static_pressure * 1e3 * jnp.maximum(used - 0.95, 0.0)
 
 
+def strut_states(vehicle, strut: Strut):
+    """(struts, charge) of every wheel of a vehicle at its load: the strut and its `Charge`, leaves with a leading
+    axis of `vehicle.n_struts` (the full vehicle's per-axle struts; the one strut of the other models repeated)."""
+    setup = make_setup(vehicle, strut)
+    struts = getattr(setup, "corner_strut", None)
+    if struts is None:
+        n = vehicle.n_struts
+        struts = jax.tree_util.tree_map(
+            lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (n, *jnp.shape(x))), strut
+        )
+    return struts, setup.charge
+
+
 @dataclasses.dataclass(frozen=True)
 class Study:
     """A design study.
 
     Attributes:
-        vehicle: vehicle model (`QuarterCar`, `RollPlane`, or any model `simulate` takes) at the nominal load;
-            the accumulators are charged at this load.
+        vehicle: vehicle model (`QuarterCar`, `RollPlane`, `FullVehicle`, or any model `simulate` takes) at the
+            nominal load; the accumulators are charged at this load.
         strut: base strut; the design variables overwrite some of its (or the vehicle's) fields.
-        excitation: inputs at half steps (`hpsjax.simulation.Excitation`; `Excitation.from_road`).
+        excitation: inputs at half steps (`hpsjax.simulation.Excitation`, `Excitation.from_road`; for a
+            `FullVehicle` an `hpsjax.full_vehicle.FullExcitation`, `road_excitation`, with its driver and path).
         dt: time step, s.
         variables: the design variables (`Variable`: path, bounds, scaling).
-        metric: the objective, a key of `summary_metrics` (e.g. "rms_roll_angle", "wk_rms_sprung_acceleration"),
-            or a function (trajectory, dt) -> scalar.
+        metric: the objective, a key of `summary_metrics` (e.g. "rms_roll_angle", "wk_rms_sprung_acceleration";
+            for a `FullVehicle` also the keys of `hpsjax.full_vehicle.summary_metrics` and, with a `course`, of
+            `course_metrics`, e.g. "rms_roll_on_course"), or a function (trajectory, dt) -> scalar.
         constraints: the constraints.
         name: a label for reports.
         metric_scale: typical size of the metric (its unit), which weights the penalty against it.
@@ -161,6 +208,11 @@ class Study:
         gradient: "auto", "forward" or "reverse": forward-mode derivatives (one tangent per variable) or reverse
             mode through the checkpointed scan (`simulate(..., checkpoint=True)`); "auto" takes forward mode for
             up to `FORWARD_MODE_MAX_VARIABLES` variables.
+        course: a cone course (`hpsjax.manoeuvre.Course`) the full vehicle is driven through (its path is the
+            driver's): adds `course_metrics` (cone strikes, path deviation, lane violation, RMS roll on the course)
+            to the metrics and the cone constraint (`Constraints.cone_strikes`); `None` for none.
+        batch: designs or loads per vmapped call of `evaluate_batch` (grids, load sweeps, the optimum's final
+            evaluation): every call has this size (the last one padded), so that one compilation serves them all.
     """
 
     vehicle: object
@@ -174,18 +226,30 @@ class Study:
     metric_scale: float = 1.0
     window: tuple[float, float] | None = None
     gradient: str = "auto"
+    course: object = None
+    batch: int = 64
 
     def __post_init__(self):
         object.__setattr__(self, "variables", tuple(self.variables))
         if not self.variables:
             raise ValueError("a study needs at least one design variable")
-        if not isinstance(self.excitation, Excitation):
+        if self.full:
+            if not isinstance(self.excitation, FullExcitation):
+                raise TypeError(
+                    "excitation must be an hpsjax.full_vehicle.FullExcitation for a FullVehicle "
+                    "(e.g. hpsjax.full_vehicle.road_excitation)"
+                )
+        elif not isinstance(self.excitation, Excitation):
             raise TypeError("excitation must be an hpsjax.simulation.Excitation (e.g. Excitation.from_road)")
+        if self.course is not None and not self.full:
+            raise ValueError("a cone course needs a FullVehicle (the other models have no planar motion)")
         check_positive("dt", self.dt, "s")
         check_positive("metric_scale", self.metric_scale, "(unit of the metric)")
         check_choice("gradient", self.gradient, GRADIENT_MODES)
+        if not isinstance(self.batch, int) or self.batch < 1:
+            raise ValueError(f"batch = {self.batch!r} is outside the allowed range [1, inf) (an int)")
         if isinstance(self.metric, str):
-            check_choice("metric", self.metric, tuple(METRIC_UNITS))
+            check_choice("metric", self.metric, tuple(self.metric_units))
             if "roll" in self.metric and self.vehicle.n_struts < 2:
                 raise ValueError(f"metric = {self.metric!r} needs a vehicle with roll (the quarter car has none)")
         keys = [v.key for v in self.variables]
@@ -196,6 +260,24 @@ class Study:
         roads = self.excitation.road_height.shape[0]
         if roads != self.vehicle.n_struts:
             raise ValueError(f"excitation has {roads} road track(s), the vehicle {self.vehicle.n_struts} wheel(s)")
+
+    @property
+    def full(self) -> bool:
+        """Whether the vehicle is a `FullVehicle`."""
+        return isinstance(self.vehicle, FullVehicle)
+
+    @property
+    def metric_units(self) -> dict:
+        """The unit of every metric the study reports (`METRIC_UNITS`, plus the full vehicle's)."""
+        units = dict(METRIC_UNITS)
+        if self.full:
+            units.update(full_vehicle.METRIC_UNITS)
+            if self.course is None:
+                for key in ("cone_strikes", "max_path_deviation", "max_lane_violation"):
+                    units.pop(key)
+                for key in ("rms_roll_on_course", "peak_roll_on_course"):
+                    units.pop(key)
+        return units
 
     @property
     def box(self) -> Box:
@@ -211,7 +293,7 @@ class Study:
 
     @property
     def metric_unit(self) -> str:
-        return METRIC_UNITS.get(self.metric_name, "")
+        return self.metric_units.get(self.metric_name, "")
 
     @property
     def duration(self) -> float:
@@ -240,8 +322,10 @@ class Study:
         """The strut of a design."""
         return self.configure(design)[1]
 
-    def simulate(self, design: dict, sprung_mass=None, outputs=_OUTPUTS):
-        """The study's run of one design (`hpsjax.simulation.simulate`; traceable)."""
+    def simulate(self, design: dict, sprung_mass=None, outputs=None):
+        """The study's run of one design (`hpsjax.simulation.simulate`; traceable); `outputs` default: those the
+        metrics and constraints read."""
+        outputs = (_FULL_OUTPUTS if self.full else _OUTPUTS) if outputs is None else outputs
         vehicle, strut = self.configure(design, sprung_mass)
         return simulate(
             vehicle, strut, self.excitation, self.dt, outputs=outputs, checkpoint=self.gradient_mode == "reverse"
@@ -256,27 +340,30 @@ class Study:
         (N), `full_stroke_pressure` (Pa), `constraint_values` (the g_i) and `feasible` (the hard limits hold).
         """
         traj = self.simulate(design, sprung_mass)
-        _, strut = self.configure(design)
         h, c = traj.history, self.constraints
-        all_metrics = summary_metrics(traj, self.dt, window=self.window)
+        all_metrics = self.metrics(traj)
         value = all_metrics[self.metric] if isinstance(self.metric, str) else self.metric(traj, self.dt)
         ch = traj.setup.charge
         travel = h["compression"] + ch.static_offset[:, None]
         tyre = h["tyre_force"] / traj.setup.static_tyre_force[:, None]
-        stroke = jax.vmap(lambda one: full_stroke_pressure(strut, one))(ch)
+        struts, charges = strut_states(*self.configure(design, sprung_mass))
+        stroke = jnp.max(jax.vmap(full_stroke_pressure)(struts, charges))
+        if c.full_stroke_sprung_mass is not None:
+            laden = strut_states(*self.configure(design, c.full_stroke_sprung_mass))
+            stroke = jnp.maximum(stroke, jnp.max(jax.vmap(full_stroke_pressure)(*laden)))
         g, hard = {}, []
         if c.peak_gas_pressure is not None:
             g["pressure"] = _smooth_max(h["gas_pressure"] / c.peak_gas_pressure) - 1.0
             hard.append(jnp.max(h["gas_pressure"]) <= c.peak_gas_pressure)
             if c.full_stroke:
-                g["stroke"] = jnp.max(stroke) / c.peak_gas_pressure - 1.0
+                g["stroke"] = stroke / c.peak_gas_pressure - 1.0
                 hard.append(g["stroke"] <= 0)
         if c.travel_margin is not None:
-            bump_room = strut.bump_travel - c.travel_margin
-            rebound_room = strut.rebound_travel - c.travel_margin
+            bump_room = struts.bump_travel[:, None] - c.travel_margin
+            rebound_room = struts.rebound_travel[:, None] - c.travel_margin
             g["bump"] = _smooth_max(travel / bump_room) - 1.0
             g["rebound"] = _smooth_max(-travel / rebound_room) - 1.0
-            hard += [jnp.max(travel) <= bump_room, jnp.max(-travel) <= rebound_room]
+            hard += [jnp.all(travel <= bump_room), jnp.all(-travel <= rebound_room)]
         if c.liftoff_margin is not None:
             g["liftoff"] = 1.0 + _smooth_max(-tyre) / c.liftoff_margin
             hard.append(jnp.min(tyre) >= c.liftoff_margin)
@@ -289,6 +376,11 @@ class Study:
                 g[f"{b.metric}_lower"] = 1.0 - m / b.lower
                 hard.append(m >= b.lower)
         penalty = sum(jnp.maximum(v + c.inner_margin, 0.0) ** 2 for v in g.values())
+        if self.course is not None and c.cone_strikes:
+            # the lane violation is >= 0 and exactly 0 for a clean run: no inner margin (it would always act)
+            g["cones"] = all_metrics["max_lane_violation"] / c.lane_violation_scale
+            penalty = penalty + jnp.maximum(g["cones"], 0.0) ** 2
+            hard.append(all_metrics["cone_strikes"] == 0)
         objective = value + self.metric_scale * c.penalty * penalty
         feasible = jnp.all(jnp.stack(hard)) if hard else jnp.asarray(True)
         lifted = h["tyre_force"] <= 0.0
@@ -308,36 +400,92 @@ class Study:
             "max_compression": jnp.max(travel),
             "max_extension": jnp.max(-travel),
             "min_tyre_force": jnp.min(h["tyre_force"]),
-            "full_stroke_pressure": jnp.max(stroke),
+            "full_stroke_pressure": stroke,
             "feasible": feasible,
             "constraint_values": g,
         }
         return objective, aux
 
+    def metrics(self, trajectory) -> dict:
+        """Every metric of a run of the study (`summary_metrics`; for a `FullVehicle` those of
+        `hpsjax.full_vehicle.summary_metrics`, plus `course_metrics` on a course)."""
+        if not self.full:
+            return summary_metrics(trajectory, self.dt, window=self.window)
+        out = full_vehicle.summary_metrics(trajectory, self.dt, window=self.window)
+        if self.course is not None:
+            out.update(course_metrics(trajectory, self.course))
+        return out
+
+    @functools.cached_property
+    def _batched_evaluate(self):
+        # one jitted vmap per study (cached on the instance): every batch has the size `batch`
+        return jax.jit(jax.vmap(self.evaluate))
+
+    def evaluate_batch(self, designs: dict, sprung_masses, *, progress: Callable | None = None):
+        """`evaluate` over n designs at n sprung masses (each value of `designs` and `sprung_masses` of shape
+        (n,), kg), vmapped in calls of `batch` (the last padded by repeating its last entry): one compilation for
+        every grid, load sweep and single evaluation of the study. Returns (J, aux) as NumPy arrays of leading
+        axis n; `progress` is called with the number done after each call."""
+        masses = np.asarray(sprung_masses, dtype=float)
+        n = masses.shape[0]
+        args = ({k: np.broadcast_to(np.asarray(designs[k], dtype=float), (n,)) for k in self.names}, masses)
+        parts = []
+        for start in range(0, n, self.batch):
+            size = min(self.batch, n - start)
+            part = jax.tree_util.tree_map(lambda x, s=start: x[s : s + self.batch], args)
+            if size < self.batch:
+                part = jax.tree_util.tree_map(
+                    lambda x, k=size: np.concatenate([x, np.repeat(x[-1:], self.batch - k, 0)]), part
+                )
+            out = self._batched_evaluate(*part)
+            parts.append(jax.tree_util.tree_map(lambda x, k=size: np.asarray(x)[:k], out))
+            if progress is not None:
+                progress(size)
+        return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs), *parts)
+
+    @property
+    def nominal_sprung_mass(self) -> float:
+        """The sprung mass at which the accumulators are charged (the vehicle's nominal one), kg."""
+        v = self.vehicle
+        return float(v.sprung_mass if v.nominal_sprung_mass is None else v.nominal_sprung_mass)
+
+    def evaluate_one(self, design: dict, sprung_mass=None) -> tuple[float, dict]:
+        """`evaluate` of one design at one sprung mass (default the nominal one) through `evaluate_batch`'s
+        compiled function; (J, aux) as plain floats and lists."""
+        mass = self.nominal_sprung_mass if sprung_mass is None else float(sprung_mass)
+        j, aux = self.evaluate_batch({k: [float(design[k])] for k in self.names}, [mass])
+        return float(j[0]), jax.tree_util.tree_map(lambda x: np.asarray(x)[0].tolist(), aux)
+
     def objective(self, design: dict, sprung_mass=None) -> jax.Array:
         return self.evaluate(design, sprung_mass)[0]
 
     def static_state(self, design: dict, sprung_mass=None) -> dict:
-        """The static state of the design's first strut at the nominal (or the given) load, plain floats.
+        """The static state of the design's strut at the nominal (or the given) load, plain floats.
 
         Keys: `static_pressure_Pa`, `static_gas_temperature_K` (the gas sits at the ambient temperature at rest),
         `connected_gas_volume_m3` (accumulator 1, plus 2 as far as valve 3 is open), `piston_area_m2`,
-        `stroke_to_bump_m` (from the static position) and `full_stroke_pressure_Pa` (`full_stroke_pressure`).
+        `stroke_to_bump_m` (from the static position) and `full_stroke_pressure_Pa` (`full_stroke_pressure`), of
+        the strut with the highest full-stroke pressure (the one the constraint binds first: on the full vehicle
+        the more heavily loaded axle's), and `strut` (its index: 0 left/front-left, ...; an int).
         """
         state = jax.jit(lambda d, m: _static_state(self, d, m))(design, sprung_mass)
-        return {k: float(v) for k, v in state.items()}
+        index = int(state.pop("strut"))
+        return {**{k: float(v) for k, v in state.items()}, "strut": index}
 
 
 def _static_state(study: Study, design: dict, sprung_mass):
-    vehicle, strut = study.configure(design, sprung_mass)
-    ch = jax.tree_util.tree_map(lambda x: x[0], make_setup(vehicle, strut).charge)
+    struts, charges = strut_states(*study.configure(design, sprung_mass))
+    stroke = jax.vmap(full_stroke_pressure)(struts, charges)
+    i = jnp.argmax(stroke)
+    strut, ch = (jax.tree_util.tree_map(lambda x: x[i], tree) for tree in (struts, charges))
     return {
         "static_pressure_Pa": ch.static_pressure,
         "static_gas_temperature_K": jnp.asarray(strut.gas.ambient_temperature, dtype=float),
         "connected_gas_volume_m3": connected_gas_volume(strut, ch.static_volumes),
         "piston_area_m2": jnp.asarray(strut.piston_area, dtype=float),
         "stroke_to_bump_m": strut.bump_travel - ch.static_offset,
-        "full_stroke_pressure_Pa": full_stroke_pressure(strut, ch),
+        "full_stroke_pressure_Pa": stroke[i],
+        "strut": i,
     }
 
 
@@ -349,4 +497,5 @@ __all__ = [
     "Study",
     "connected_gas_volume",
     "full_stroke_pressure",
+    "strut_states",
 ]

@@ -124,6 +124,8 @@ class Variable:
         lower, upper: bounds, SI units of the field (lower > 0 on a log scale).
         scale: "log" (default) or "linear".
         name: key of the variable in designs and results; default the path.
+        reason: why the bounds lie where they do, when one is a physical limit rather than a search range (e.g.
+            "the upper bound is the package space: ..."); quoted by the warning of an optimum at a bound.
     """
 
     path: str
@@ -131,6 +133,7 @@ class Variable:
     upper: float
     scale: str = "log"
     name: str | None = None
+    reason: str | None = None
 
     def __post_init__(self):
         parse_path(self.path)
