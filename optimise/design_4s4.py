@@ -37,8 +37,10 @@ FULL_VEHICLE_LOADS = design.LoadDistribution(empty=1680.0, gross=2680.0)
 
 
 def montecarlo(
-    h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_dir: str | None, vehicle: str, prefix: str = ""
+    hs, rs, h: dict, r: dict, n_loads: int, quick: bool, robust: bool, plot_dir: str | None, vehicle: str, prefix=""
 ) -> dict:
+    """Both optima over sampled loads, with the studies `hs`, `rs` of the optimisation (their compiled batch
+    evaluation is reused)."""
     full = vehicle == "full"
     dist = FULL_VEHICLE_LOADS if full else design.LoadDistribution()
     masses = dist.sample(n_loads, seed=2026)
@@ -50,8 +52,6 @@ def montecarlo(
         "accumulator_2_volume": r["accumulator_2_volume_m3"],
         "damper_2_coefficient": r["damper_2_coefficient_N_s_per_m"],
     }
-    hs = handling.study(quick, vehicle)
-    rs = ride.study(quick, hd, vehicle)
     # the roll-plane model carries one axle: twice the corner's share of the sprung mass; the full vehicle all
     handling_masses = masses if full else 2 * masses
     # the gradient of the p95 over loads costs a compilation of its own: left out of the full vehicle's quick run
@@ -148,13 +148,15 @@ def main() -> None:
     _common.check_outputs(args)
     t0, cpu0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()[0]
     prefix = "full_vehicle_" if full else ""
-    h = handling.run(args.quick, args.plot, args.vehicle, prefix)
+    hs = handling.study(args.quick, args.vehicle)
+    h = handling.run(args.quick, args.plot, args.vehicle, prefix, hs=hs)
     hd = {
         "accumulator_1_volume": h["accumulator_1_volume_m3"],
         "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"],
     }
-    r = ride.run(args.quick, hd, args.plot, args.vehicle, prefix)
-    mc = montecarlo(h, r, n_loads, args.quick, args.robust, args.plot, args.vehicle, prefix)
+    rs = ride.study(args.quick, hd, args.vehicle)
+    r = ride.run(args.quick, hd, args.plot, args.vehicle, prefix, rs=rs)
+    mc = montecarlo(hs, rs, h, r, n_loads, args.quick, args.robust, args.plot, args.vehicle, prefix)
     wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
     rows = [
         (

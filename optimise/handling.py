@@ -76,8 +76,10 @@ def time_history(study, designs: dict, output: str, index: int):
     return np.arange(study.excitation.n_steps) * study.dt, out
 
 
-def run(quick: bool, plot_dir: str | None = None, vehicle: str = "roll-plane", prefix: str = "") -> dict:
-    hs = study(quick, vehicle)
+def run(quick: bool, plot_dir: str | None = None, vehicle: str = "roll-plane", prefix: str = "", hs=None) -> dict:
+    """The handling optimisation and grid of `study(quick, vehicle)` (or of `hs`: a study built by the caller, whose
+    compiled functions the caller reuses), as the JSON section; figures into `plot_dir`."""
+    hs = hs or study(quick, vehicle)
     s = SETTINGS[vehicle, quick]
     summary, result = design.run_study(hs, steps=s["steps"], grid=s["grid"])
     summary = section(hs, summary, result)

@@ -65,9 +65,16 @@ def study(quick: bool, handling_design: dict, vehicle: str = "roll-plane"):
 
 
 def run(
-    quick: bool, handling_design: dict, plot_dir: str | None = None, vehicle: str = "roll-plane", prefix: str = ""
+    quick: bool,
+    handling_design: dict,
+    plot_dir: str | None = None,
+    vehicle: str = "roll-plane",
+    prefix: str = "",
+    rs=None,
 ) -> dict:
-    rs = study(quick, handling_design, vehicle)
+    """The ride optimisation and grid of `study(quick, handling_design, vehicle)` (or of `rs`, built by the
+    caller), as the JSON section; figures into `plot_dir`."""
+    rs = rs or study(quick, handling_design, vehicle)
     s = SETTINGS[vehicle, quick]
     summary, result = design.run_study(rs, steps=s["steps"], grid=s["grid"])
     summary = handling.section(rs, summary, result)
