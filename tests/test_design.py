@@ -505,6 +505,8 @@ def test_study_simulates_the_full_vehicle_and_checks_every_corner():
     front = charge(study.apply(x), float(vehicle.strut_load(vehicle.sprung_mass)[0]))
     assert state["full_stroke_pressure_Pa"] > float(design.full_stroke_pressure(study.apply(x), front))
     assert aux["full_stroke_pressure"] == pytest.approx(state["full_stroke_pressure_Pa"], rel=1e-12)
+    rear = design.static_response(study, x, strut=2)
+    assert float(rear["sprung_mass_per_strut"]) == pytest.approx(rear_load / 9.81, rel=1e-12)
 
 
 def test_full_vehicle_design_script_quick(tmp_path):

@@ -96,23 +96,26 @@ def bound_warnings(study: Study, design: dict) -> list[str]:
 
 
 def static_warnings(study: Study, design: dict) -> list[str]:
-    """A static damping ratio or body natural frequency outside the usual range, at the nominal load."""
-    s = {k: float(v) for k, v in jax.jit(lambda d: static_response(study, d))(design).items()}
+    """A static damping ratio or body natural frequency outside the usual range, at the nominal load (on the full
+    vehicle for the front and the rear struts, which carry different loads)."""
+    struts = {"": 0} if study.vehicle.n_struts < 4 else {"front ": 0, "rear ": 2}
     out = []
-    lo, hi = USUAL_DAMPING_RATIO
-    if not lo <= s["damping_ratio"] <= hi:
-        out.append(
-            f"static damping ratio {s['damping_ratio']:.3f} is outside the usual range {lo}-{hi} (damping "
-            f"{s['damping']:.0f} N s/m on a spring of {s['spring_stiffness'] / 1e3:.1f} kN/m carrying "
-            f"{s['sprung_mass_per_strut']:.0f} kg per strut)"
-        )
-    lo, hi = USUAL_NATURAL_FREQUENCY
-    if not lo <= s["natural_frequency"] <= hi:
-        out.append(
-            f"body natural frequency {s['natural_frequency']:.2f} Hz is outside the usual range {lo}-{hi} Hz "
-            f"(spring {s['spring_stiffness'] / 1e3:.1f} kN/m in series with the tyre, "
-            f"{s['sprung_mass_per_strut']:.0f} kg per strut)"
-        )
+    for axle, index in struts.items():
+        s = {k: float(v) for k, v in jax.jit(lambda d, i=index: static_response(study, d, strut=i))(design).items()}
+        lo, hi = USUAL_DAMPING_RATIO
+        if not lo <= s["damping_ratio"] <= hi:
+            out.append(
+                f"{axle}static damping ratio {s['damping_ratio']:.3f} is outside the usual range {lo}-{hi} (damping "
+                f"{s['damping']:.0f} N s/m on a spring of {s['spring_stiffness'] / 1e3:.1f} kN/m carrying "
+                f"{s['sprung_mass_per_strut']:.0f} kg per strut)"
+            )
+        lo, hi = USUAL_NATURAL_FREQUENCY
+        if not lo <= s["natural_frequency"] <= hi:
+            out.append(
+                f"{axle}body natural frequency {s['natural_frequency']:.2f} Hz is outside the usual range {lo}-{hi} "
+                f"Hz (spring {s['spring_stiffness'] / 1e3:.1f} kN/m in series with the tyre, "
+                f"{s['sprung_mass_per_strut']:.0f} kg per strut)"
+            )
     return out
 
 

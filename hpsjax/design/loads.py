@@ -18,9 +18,8 @@ import numpy as np
 from hpsjax._checks import check_positive, check_range
 from hpsjax._progress import Progress
 from hpsjax.design.optimiser import differentiable
-from hpsjax.design.study import Study, connected_gas_volume
+from hpsjax.design.study import Study, connected_gas_volume, strut_states
 from hpsjax.gas import isentrope
-from hpsjax.simulation import make_setup
 from hpsjax.strut import equivalent_damping
 from hpsjax.vehicle import GRAVITY
 
@@ -93,8 +92,9 @@ def robust_gradient(study: Study, design: dict, sprung_masses, statistic: str = 
     return float(value), {k: float(v) for k, v in grad.items()}
 
 
-def static_response(study: Study, design: dict, sprung_mass=None) -> dict:
-    """Small-amplitude statics of the design's first strut at a sprung mass (default the nominal one).
+def static_response(study: Study, design: dict, sprung_mass=None, strut: int = 0) -> dict:
+    """Small-amplitude statics of one of the design's struts (index `strut`, default the first; on the full vehicle
+    2 is the rear-left) at a sprung mass (default the nominal one).
 
     - `spring_stiffness` k_s = A^2 (dP/dV) along the gas model's fast-compression law (`hpsjax.gas.isentrope`:
       the vehicle's frequencies are far above 1/tau, so the gas is nearly adiabatic; the isothermal models stay
@@ -107,8 +107,10 @@ def static_response(study: Study, design: dict, sprung_mass=None) -> dict:
 
     Traceable (vmap it over masses).
     """
-    vehicle, strut = study.configure(design, sprung_mass)
-    ch = jax.tree_util.tree_map(lambda x: x[0], make_setup(vehicle, strut).charge)
+    index = strut
+    vehicle, _ = study.configure(design, sprung_mass)
+    struts, charges = strut_states(*study.configure(design, sprung_mass))
+    strut, ch = (jax.tree_util.tree_map(lambda x: x[index], tree) for tree in (struts, charges))
     volume = connected_gas_volume(strut, ch.static_volumes)
 
     def pressure(ratio):
@@ -117,8 +119,9 @@ def static_response(study: Study, design: dict, sprung_mass=None) -> dict:
     dp_dratio = jax.jvp(pressure, (jnp.ones(()),), (jnp.ones(()),))[1]
     k_spring = strut.piston_area**2 * dp_dratio / volume
     damping = equivalent_damping(strut)
-    mass = vehicle.strut_load(vehicle.sprung_mass)[0] / GRAVITY
-    k_tyre = jnp.asarray(vehicle.tyre_stiffness, dtype=float)
+    mass = vehicle.strut_load(vehicle.sprung_mass)[index] / GRAVITY
+    # per wheel: a (front, rear) pair on the full vehicle
+    k_tyre = jnp.broadcast_to(jnp.asarray(vehicle.tyre_stiffness, dtype=float), (2,))[0 if index < 2 else 1]
     k_series = k_spring * k_tyre / (k_spring + k_tyre)
     return {
         "spring_stiffness": k_spring,
