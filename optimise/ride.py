@@ -36,7 +36,7 @@ ACCUMULATOR_2_PACKAGE = 2.0e-3  # m^3
 SETTINGS = {
     ("roll-plane", True): dict(dt=1e-3, duration=6.0, steps=15, grid=15, batch=64),
     ("roll-plane", False): dict(dt=1e-3, duration=10.0, steps=40, grid=25, batch=64),
-    ("full", True): dict(dt=2e-3, duration=3.0, steps=6, grid=4, batch=16),
+    ("full", True): dict(dt=2e-3, duration=3.0, steps=8, grid=4, batch=16),
     ("full", False): dict(dt=1e-3, duration=8.0, steps=25, grid=9, batch=27),
 }
 
