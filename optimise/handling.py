@@ -31,7 +31,7 @@ GROSS_AXLE_MASS = 2 * design.LoadDistribution().gross  # kg
 SETTINGS = {
     ("roll-plane", True): dict(dt=2e-3, steps=15, grid=15, batch=64),
     ("roll-plane", False): dict(dt=1e-3, steps=40, grid=25, batch=64),
-    ("full", True): dict(dt=2e-3, steps=10, grid=4, batch=16, run_out=0.5),
+    ("full", True): dict(dt=2e-3, steps=20, grid=4, batch=16, run_out=0.5),
     ("full", False): dict(dt=1e-3, steps=25, grid=9, batch=27, run_out=2.0),
 }
 
