@@ -6,7 +6,9 @@ The 4S4 procedure (van der Westhuizen & Els 2015, introduction; Els 2006): accum
 Wk-weighted vertical acceleration over rough Belgian paving). Here both are solved with exact gradients of the
 simulation (L-BFGS from optax) instead of SQP with finite differences.
 
-With no arguments the presets are the Defender-like studies of `optimise/design_4s4.py`; every ingredient (vehicle,
+With no arguments the presets are the Defender-like roll-plane and quarter-car studies; `optimise/design_4s4.py`
+runs them with the full-stroke constraint also at the gross axle load, bypass valve 2 closed in the ride setting and
+a wider damper-2 box, and on the full vehicle (`vehicle=hpsjax.defender_110()[0]`). Every ingredient (vehicle,
 strut, road or manoeuvre, variables, constraints) can be replaced.
 """
 
