@@ -18,10 +18,8 @@ import numpy as np
 from hpsjax._checks import check_positive, check_range
 from hpsjax._progress import Progress
 from hpsjax.design.optimiser import differentiable
-from hpsjax.design.study import Study, connected_gas_volume
+from hpsjax.design.study import Study, connected_gas_volume, strut_states
 from hpsjax.gas import isentrope
-from hpsjax.parallel import chunked_vmap
-from hpsjax.simulation import make_setup
 from hpsjax.strut import equivalent_damping
 from hpsjax.vehicle import GRAVITY
 
@@ -67,23 +65,24 @@ def robust_objective(study: Study, sprung_masses, statistic: str = "p95") -> Cal
     return f
 
 
-def load_sweep(study: Study, design: dict, sprung_masses, *, chunk: int = 128, progress: bool = False) -> dict:
-    """Metric, penalised objective and feasibility of one design over many sprung masses (vmapped in chunks).
+def load_sweep(study: Study, design: dict, sprung_masses, *, chunk: int | None = None, progress: bool = False) -> dict:
+    """Metric, penalised objective and feasibility of one design over many sprung masses (vmapped in calls of
+    `chunk` loads, default `study.batch`: `Study.evaluate_batch`, the compiled function the grid shares).
 
-    For a roll-plane study the masses are per axle; for a quarter car per corner.
+    For a roll-plane study the masses are per axle; for a quarter car per corner; for a full vehicle the whole
+    sprung body (its CG kept where it is).
     """
+    if chunk is not None and chunk != study.batch:
+        study = study.replace(batch=chunk)
     masses = np.asarray(sprung_masses, dtype=float)
-
-    def one(m):
-        j, aux = study.evaluate(design, m)
-        return {"objective": j, "metric": aux["metric"], "feasible": aux["feasible"]}
-
+    designs = {k: np.full(masses.size, float(design[k])) for k in study.names}
     bar = Progress(masses.size, f"{study.name} loads") if progress else None
-    sweep = chunked_vmap(one, chunk, progress=None if bar is None else lambda k: bar.update(k))
     if bar is None:
-        return sweep(jnp.asarray(masses))
-    with bar:
-        return sweep(jnp.asarray(masses))
+        j, aux = study.evaluate_batch(designs, masses)
+    else:
+        with bar:
+            j, aux = study.evaluate_batch(designs, masses, progress=lambda k: bar.update(k))
+    return {"objective": j, "metric": aux["metric"], "feasible": aux["feasible"]}
 
 
 def robust_gradient(study: Study, design: dict, sprung_masses, statistic: str = "p95") -> tuple[float, dict]:
@@ -93,8 +92,9 @@ def robust_gradient(study: Study, design: dict, sprung_masses, statistic: str = 
     return float(value), {k: float(v) for k, v in grad.items()}
 
 
-def static_response(study: Study, design: dict, sprung_mass=None) -> dict:
-    """Small-amplitude statics of the design's first strut at a sprung mass (default the nominal one).
+def static_response(study: Study, design: dict, sprung_mass=None, strut: int = 0) -> dict:
+    """Small-amplitude statics of one of the design's struts (index `strut`, default the first; on the full vehicle
+    2 is the rear-left) at a sprung mass (default the nominal one).
 
     - `spring_stiffness` k_s = A^2 (dP/dV) along the gas model's fast-compression law (`hpsjax.gas.isentrope`:
       the vehicle's frequencies are far above 1/tau, so the gas is nearly adiabatic; the isothermal models stay
@@ -107,8 +107,10 @@ def static_response(study: Study, design: dict, sprung_mass=None) -> dict:
 
     Traceable (vmap it over masses).
     """
-    vehicle, strut = study.configure(design, sprung_mass)
-    ch = jax.tree_util.tree_map(lambda x: x[0], make_setup(vehicle, strut).charge)
+    index = strut
+    vehicle, _ = study.configure(design, sprung_mass)
+    struts, charges = strut_states(*study.configure(design, sprung_mass))
+    strut, ch = (jax.tree_util.tree_map(lambda x: x[index], tree) for tree in (struts, charges))
     volume = connected_gas_volume(strut, ch.static_volumes)
 
     def pressure(ratio):
@@ -117,8 +119,9 @@ def static_response(study: Study, design: dict, sprung_mass=None) -> dict:
     dp_dratio = jax.jvp(pressure, (jnp.ones(()),), (jnp.ones(()),))[1]
     k_spring = strut.piston_area**2 * dp_dratio / volume
     damping = equivalent_damping(strut)
-    mass = vehicle.strut_load(vehicle.sprung_mass)[0] / GRAVITY
-    k_tyre = jnp.asarray(vehicle.tyre_stiffness, dtype=float)
+    mass = vehicle.strut_load(vehicle.sprung_mass)[index] / GRAVITY
+    # per wheel: a (front, rear) pair on the full vehicle
+    k_tyre = jnp.broadcast_to(jnp.asarray(vehicle.tyre_stiffness, dtype=float), (2,))[0 if index < 2 else 1]
     k_series = k_spring * k_tyre / (k_spring + k_tyre)
     return {
         "spring_stiffness": k_spring,
@@ -139,13 +142,11 @@ def optimum_versus_load(study: Study, design: dict, variable: str, sprung_masses
     the effective damping ratio of the given design at that mass: how the optimum shifts with load."""
     values = study.box.variable(variable).axis(n)
     masses = np.asarray(sprung_masses, dtype=float)
-
-    def one(m, v):
-        return study.objective({**design, variable: v}, m)
-
-    table = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(
-        jnp.asarray(masses), jnp.asarray(values)
-    )
+    # every (mass, value) pair in one batch through `Study.evaluate_batch` (the grid's compiled function)
+    mass_of, value_of = (a.ravel() for a in np.meshgrid(masses, values, indexing="ij"))
+    designs = {k: np.full(mass_of.size, float(design[k])) for k in study.names}
+    designs[variable] = value_of
+    table = study.evaluate_batch(designs, mass_of)[0].reshape(masses.size, values.size)
     table = np.nan_to_num(np.asarray(table), nan=np.inf)
     zeta = jax.jit(jax.vmap(lambda m: effective_damping_ratio(study, design, m)))(jnp.asarray(masses))
     return {
