@@ -248,6 +248,17 @@ def time_runs(compiled, *args, repeats: int) -> list[float]:
     return runs
 
 
+def alternating_runs(compiled: dict, repeats: int) -> dict:
+    """{name: [run s, ...]}: each compiled function (name -> (function, args)) run once per round, `repeats`
+    rounds, the order reversed every other round, so that every implementation sees the same minutes."""
+    runs = {name: [] for name in compiled}
+    for repeat in range(repeats):
+        for name in list(compiled) if repeat % 2 == 0 else list(compiled)[::-1]:
+            function, args = compiled[name]
+            runs[name] += time_runs(function, *args, repeats=1)
+    return runs
+
+
 def rk4_step_cost(case: BenchmarkCase, batch: int) -> dict:
     """XLA's count of the floating-point work and memory traffic of one RK4 step of the batch, per load.
 
@@ -550,21 +561,90 @@ def gradient_function(case: BenchmarkCase, mode: str):
     return jax.grad(dataclasses.replace(case, checkpoint=REVERSE_CHECKPOINT).mean_objective)
 
 
-def reference_objective(steps: int, masses) -> np.ndarray:
-    """The tight reference of the objective: hpsjax at dt/4 (4 N steps on the same road), its body acceleration
-    taken at the benchmark's sample times t = k dt before the Wk weighting, so that only the integration error
-    is compared."""
-    fine = BenchmarkCase(steps=4 * steps, dt=bc.DT / 4)
+def reference_objective(steps: int, masses, refinement: int = 4) -> np.ndarray:
+    """The tight reference of the objective: hpsjax at dt/refinement (refinement x N steps on the same road), its
+    body acceleration taken at the benchmark's sample times t = k dt before the Wk weighting, so that only the
+    integration error is compared."""
+    fine = BenchmarkCase(steps=refinement * steps, dt=bc.DT / refinement)
 
     def objective(m):
         trajectory = simulate(case_vehicle(m), fine.strut, fine.excitation, fine.dt, outputs=("body_acceleration",))
-        return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0, ::4], bc.DT)
+        return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0, ::refinement], bc.DT)
 
     return np.asarray(jax.jit(jax.vmap(objective))(jnp.asarray(masses)))
 
 
 def relative_error(values, reference) -> float:
     return float(np.max(np.abs(np.asarray(values) / np.asarray(reference)[: np.size(values)] - 1.0)))
+
+
+def diffrax_batch_objective(case: BenchmarkCase):
+    """The benchmark's batch objective integrated by diffrax (Kidger 2021, *On Neural Differential Equations*,
+    the library `diffrax`) with the classical RK4 tableau at the constant step `case.dt` on hpsjax's own
+    right-hand side (`hpsjax.simulation.derivatives`), the same road samples and the same outputs: what the
+    standard JAX ODE library gives on the same model. `None` if diffrax is not installed (the `bench` extra)."""
+    try:
+        import diffrax
+    except ImportError:
+        return None
+
+    class RK4(diffrax.AbstractERK):
+        """The classical fourth-order Runge-Kutta method (the tableau of `hpsjax.integrate.rk4_step`)."""
+
+        tableau = diffrax.ButcherTableau(
+            a_lower=(np.array([0.5]), np.array([0.0, 0.5]), np.array([0.0, 0.0, 1.0])),
+            b_sol=np.array([1.0, 2.0, 2.0, 1.0]) / 6.0,
+            b_error=np.zeros(4),
+            c=np.array([0.5, 0.5, 1.0]),
+        )
+        interpolation_cls = diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
+
+        def order(self, terms):
+            return 4
+
+    dt, n = case.dt, case.steps
+
+    def objective(design, sprung_mass):
+        setup = make_setup(case_vehicle(sprung_mass), case.strut_for(design))
+        y0 = initial_state(setup)
+
+        def rate(t, y, args):
+            # the inputs are sampled at half steps t_k = k dt/2, and RK4 evaluates t, t + dt/2, t + dt
+            k = jnp.round(2.0 * t / dt).astype(int)
+            return derivatives(setup, y, case.road_height[:, k], case.road_rate[:, k], 0.0, y0.valves)
+
+        solution = diffrax.diffeqsolve(
+            diffrax.ODETerm(lambda t, y, args: rate(t, y, args)[0]),
+            RK4(),
+            t0=0.0,
+            t1=n * dt,
+            dt0=dt,
+            y0=y0,
+            saveat=diffrax.SaveAt(
+                t0=True, steps=True, fn=lambda t, y, args: rate(t, y, args)[1]["body_acceleration"][0]
+            ),
+            stepsize_controller=diffrax.ConstantStepSize(),
+            max_steps=n,
+        )
+        return metrics.wk_weighted_rms(solution.ys[:n], dt)
+
+    return lambda design, sprung_masses: jax.vmap(lambda m: objective(design, m))(sprung_masses)
+
+
+def convergence(steps: int, loads: int = 8) -> dict:
+    """The benchmark objective's error at dt, dt/2 and dt/4 against hpsjax at dt/8 (first `loads` loads), and the
+    observed orders log2(e(h)/e(h/2)): RK4's fourth order on the (enveloped, spline-interpolated) road."""
+    masses = np.asarray(bc.sprung_masses(loads))
+    reference = reference_objective(steps, masses, refinement=8)
+    errors = {1: None, 2: None, 4: None}
+    for refinement in errors:
+        errors[refinement] = relative_error(reference_objective(steps, masses, refinement), reference)
+    return {
+        "wk_convergence_dt_s": [bc.DT / r for r in errors],
+        "wk_convergence_relative_error": list(errors.values()),
+        "wk_convergence_order": [float(np.log2(errors[r] / errors[2 * r])) for r in (1, 2)],
+        "wk_convergence_reference": f"hpsjax at dt/8 = {bc.DT / 8:g} s, first {loads} loads",
+    }
 
 
 def grad16_benchmark(batch: int, steps: int, repeats: int = 3, progress=print) -> dict:
@@ -606,18 +686,32 @@ def grad16_benchmark(batch: int, steps: int, repeats: int = 3, progress=print) -
     return out
 
 
+#: The checkpointing schedule of the full vehicle's reverse-mode gradient (`simulate(..., checkpoint=...)`).
+FULL_VEHICLE_CHECKPOINT = REVERSE_CHECKPOINT
+
+
 def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print) -> dict:
-    """Load-steps per second of the full vehicle (`full_vehicle.defender_110`: four 4S4 struts, tyres, the
-    correlated two-track ISO 8608 class C road at `SPEED`, no driver: open-loop straight running) against the
-    quarter car of the benchmark, same batch, same devices, same process, alternating runs; and the compile time
-    of `jit(grad)` of the full vehicle's batch-mean Wk RMS heave acceleration with respect to its accumulator
-    volumes (reverse mode, `checkpoint=REVERSE_CHECKPOINT`)."""
+    """Load-steps per second of the full vehicle against the quarter car, same batch, same devices, same process,
+    alternating runs; and the compile time of the full vehicle's `jit(grad)`.
+
+    The full vehicle: `full_vehicle.defender_110()` (four 4S4 struts with both accumulators connected, Magic
+    Formula tyres with relaxation) driven by the preview driver (`hpsjax.driver.PreviewDriver`) along the ISO
+    3888-1 lane change's path on the correlated two-track ISO 8608 class C road at `SPEED`; objective the Wk RMS
+    heave acceleration. Two quarter cars beside it: one corner of the full vehicle (its front strut, tyre and
+    unsprung mass, under the front corner's load: `quarter_car_steps_per_s`, the like-for-like step), and the
+    benchmark's own quarter car (one accumulator, valve 3 closed: `benchmark_quarter_car_steps_per_s`). The load
+    spread of the benchmark scales the sprung masses. The gradient: `jax.grad` of the batch-mean objective with
+    respect to the accumulator volumes, reverse mode (`checkpoint=FULL_VEHICLE_CHECKPOINT`), compiled once.
+    """
     from hpsjax import full_vehicle as fv
+    from hpsjax.driver import PreviewDriver
+    from hpsjax.manoeuvre import double_lane_change_course
     from hpsjax.road import two_track_iso8608
 
     vehicle0, strut = fv.defender_110()
     left, right = two_track_iso8608("C", bc.SPEED * steps * bc.DT + vehicle0.wheelbase + 5.0, 1.486, seed=bc.ROAD_SEED)
-    excitation = fv.road_excitation(vehicle0, bc.DT, steps, bc.SPEED, left, right)
+    path = double_lane_change_course().path
+    excitation = fv.road_excitation(vehicle0, bc.DT, steps, bc.SPEED, left, right, driver=PreviewDriver(), path=path)
     scale = jnp.asarray(bc.sprung_masses(batch) / bc.NOMINAL_SPRUNG_MASS)  # the same load spread, whole body
 
     def full_objective(volumes, factor, checkpoint=False):
@@ -632,37 +726,78 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
         )
         return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], bc.DT)
 
+    # one corner of the full vehicle: the front strut, tyre and wheel under the front corner's static load
+    corner_mass = float(vehicle0.strut_load(vehicle0.sprung_mass)[0]) / GRAVITY
+    corner = QuarterCar(
+        sprung_mass=corner_mass,
+        unsprung_mass=float(np.ravel(vehicle0.unsprung_mass)[0]),
+        tyre_stiffness=float(np.ravel(vehicle0.tyre_stiffness)[0]),
+        tyre_damping=float(np.ravel(vehicle0.tyre_damping)[0]),
+        nominal_sprung_mass=corner_mass,
+    )
+    corner_excitation = Excitation(excitation.road_height[:1], excitation.road_rate[:1], jnp.zeros(2 * steps + 1))
+
+    def corner_objective(volumes, factor):
+        trajectory = simulate(
+            corner.replace(sprung_mass=corner_mass * factor),
+            strut.replace(accumulator_volumes=volumes),
+            corner_excitation,
+            bc.DT,
+            outputs=("body_acceleration",),
+        )
+        return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], bc.DT)
+
     volumes = jnp.asarray(strut.accumulator_volumes, dtype=float)
     case = BenchmarkCase(steps=steps)
     factors, masses = sharded(scale), sharded(jnp.asarray(case.sprung_masses(batch)))
     progress(f"full vehicle against the quarter car, {batch} loads x {steps} steps ...")
+    start = time.perf_counter()
     full = jax.jit(jax.vmap(full_objective, in_axes=(None, 0))).lower(volumes, factors).compile()
-    quarter = jax.jit(case.batch_objective).lower(case.design, masses).compile()
-    jax.block_until_ready((full(volumes, factors), quarter(case.design, masses)))
-    full_runs, quarter_runs = [], []
-    for _ in range(repeats):
-        full_runs += time_runs(full, volumes, factors, repeats=1)
-        quarter_runs += time_runs(quarter, case.design, masses, repeats=1)
+    full_compile_s = time.perf_counter() - start
+    compiled = {
+        "full_vehicle": (full, (volumes, factors)),
+        "quarter_car": (
+            jax.jit(jax.vmap(corner_objective, in_axes=(None, 0))).lower(volumes, factors).compile(),
+            (volumes, factors),
+        ),
+        "benchmark_quarter_car": (
+            jax.jit(case.batch_objective).lower(case.design, masses).compile(),
+            (case.design, masses),
+        ),
+    }
+    objective = {name: np.asarray(jax.block_until_ready(f(*a))) for name, (f, a) in compiled.items()}
+    if not np.all(np.isfinite(objective["full_vehicle"])):
+        raise RuntimeError("the full vehicle's benchmark run is not finite")
+    runs = alternating_runs(compiled, repeats)
+    load_runs = os.getloadavg()[0]
     progress("full vehicle: jit(grad) compile ...")
     start = time.perf_counter()
-    jax.jit(jax.grad(lambda v, f: jnp.mean(jax.vmap(lambda x: full_objective(v, x, REVERSE_CHECKPOINT))(f)))).lower(
-        volumes, factors
-    ).compile()
+    jax.jit(
+        jax.grad(lambda v, f: jnp.mean(jax.vmap(lambda x: full_objective(v, x, FULL_VEHICLE_CHECKPOINT))(f)))
+    ).lower(volumes, factors).compile()
     grad_compile_s = time.perf_counter() - start
-    full_rate, quarter_rate = batch * steps / min(full_runs), batch * steps / min(quarter_runs)
+    rate = {name: batch * steps / min(t) for name, t in runs.items()}
     return {
         "full_vehicle_batch": batch,
         "full_vehicle_steps": steps,
-        "full_vehicle_steps_per_s": full_rate,
-        "quarter_car_steps_per_s": quarter_rate,
-        "full_vehicle_step_over_quarter_car_step": quarter_rate / full_rate,
-        "full_vehicle_runs_s": full_runs,
-        "quarter_car_runs_s": quarter_runs,
+        "full_vehicle_steps_per_s": rate["full_vehicle"],
+        "quarter_car_steps_per_s": rate["quarter_car"],
+        "benchmark_quarter_car_steps_per_s": rate["benchmark_quarter_car"],
+        "full_vehicle_step_over_quarter_car_step": rate["quarter_car"] / rate["full_vehicle"],
+        "full_vehicle_step_over_benchmark_quarter_car_step": rate["benchmark_quarter_car"] / rate["full_vehicle"],
+        "full_vehicle_runs_s": runs["full_vehicle"],
+        "quarter_car_runs_s": runs["quarter_car"],
+        "benchmark_quarter_car_runs_s": runs["benchmark_quarter_car"],
+        "full_vehicle_compile_s": full_compile_s,
         "full_vehicle_grad_compile_s": grad_compile_s,
-        "full_vehicle_case": "full_vehicle.defender_110(), two-track ISO 8608 C (seed 8608) at 20 m/s, no "
-        "driver; objective Wk RMS heave acceleration; gradient w.r.t. the accumulator "
-        "volumes, reverse mode",
-        "full_vehicle_load_average_1min": os.getloadavg()[0],
+        "full_vehicle_grad_checkpoint": repr(FULL_VEHICLE_CHECKPOINT),
+        "full_vehicle_mean_objective": float(np.mean(objective["full_vehicle"])),
+        "full_vehicle_case": "full_vehicle.defender_110() (four 4S4 struts, both accumulators, Magic Formula tyres), "
+        "preview driver on the ISO 3888-1 path, two-track ISO 8608 C (seed 8608) at 20 m/s; quarter_car: one front "
+        "corner of it (same strut, tyre, wheel, corner load); benchmark_quarter_car: the benchmark's case; objective "
+        "Wk RMS heave acceleration; gradient w.r.t. the accumulator volumes, reverse mode",
+        "full_vehicle_load_average_1min": load_runs,
+        "full_vehicle_grad_load_average_1min": os.getloadavg()[0],
     }
 
 
@@ -678,6 +813,7 @@ def run_benchmark(
     reverse_batch: int | None = None,
     grad16_batch: int = 128,
     reference_loads: int = 64,
+    convergence_loads: int = 8,
     progress=print,
 ) -> dict:
     case = BenchmarkCase(steps=steps)
@@ -700,38 +836,68 @@ def run_benchmark(
     reference = reference_objective(steps, np.asarray(one_device)[:reference_loads])
     errors = {}
 
-    progress("hpsjax forward ...")
-    compile_s, run_s, objective, _ = compile_and_time(case.batch_objective, case.design, masses, repeats=repeats)
-    out.update(jax_compile_s=compile_s, jax_batch_run_s=run_s, jax_steps_per_s=batch * steps / run_s)
-    errors["hpsjax"] = relative_error(np.asarray(objective)[:reference_loads], reference)
-
-    progress("naive JAX (the same devices) ...")
     naive_fn = lambda m: naive_jax.batch_objective(m, case.road_height[0], case.road_rate[0], case.dt)  # noqa: E731
-    n_compile, n_run, naive_objective, _ = compile_and_time(naive_fn, masses, repeats=repeats)
+    implementations = {"hpsjax": (case.batch_objective, (case.design,)), "naive_jax": (naive_fn, ())}
+    diffrax_fn = diffrax_batch_objective(case)
+    if diffrax_fn is not None:
+        implementations["diffrax_rk4"] = (diffrax_fn, (case.design,))
+    else:
+        out["diffrax"] = "not installed (pip install -e '.[bench]')"
+    # every implementation compiled first, then timed in alternating runs (the same minutes of a shared host):
+    # on the same devices (the batch sharded the same way) and again all on one device
+    progress(f"compiling {', '.join(implementations)} ...")
+    compiled, compile_s, values = {}, {}, {}
+    for name, (fn, args) in implementations.items():
+        start = time.perf_counter()
+        compiled[name] = jax.jit(fn).lower(*args, masses).compile()
+        compile_s[name] = time.perf_counter() - start
+        values[name] = np.asarray(jax.block_until_ready(compiled[name](*args, masses)))
+        errors[name] = relative_error(values[name][:reference_loads], reference)
+    progress(f"alternating forward runs on {jax.device_count()} device(s) ...")
+    runs = alternating_runs({n: (compiled[n], implementations[n][1] + (masses,)) for n in compiled}, repeats)
+    objective, naive_objective = values["hpsjax"], values["naive_jax"]
+    run_s = min(runs["hpsjax"])
     out.update(
-        naive_compile_s=n_compile,
-        naive_batch_run_s=n_run,
-        naive_steps_per_s=batch * steps / n_run,
+        jax_compile_s=compile_s["hpsjax"],
+        jax_batch_run_s=run_s,
+        jax_batch_runs_s=runs["hpsjax"],
+        jax_steps_per_s=batch * steps / run_s,
+        naive_compile_s=compile_s["naive_jax"],
+        naive_batch_run_s=min(runs["naive_jax"]),
+        naive_batch_runs_s=runs["naive_jax"],
+        naive_steps_per_s=batch * steps / min(runs["naive_jax"]),
         naive_device_count=len(masses.sharding.device_set),
-        forward_over_naive_throughput=n_run / run_s,
+        forward_over_naive_throughput=min(runs["naive_jax"]) / run_s,
+        forward_over_naive_pairwise_median=statistics.median(n / h for n, h in zip(runs["naive_jax"], runs["hpsjax"])),
+        forward_load_average_1min=os.getloadavg()[0],
     )
-    errors["naive_jax"] = relative_error(np.asarray(naive_objective)[:reference_loads], reference)
-    if jax.device_count() > 1:
-        # both again on one device, alternating (the same minutes): the ratio without the sharding
-        progress("hpsjax and naive JAX on one device ...")
-        library = jax.jit(case.batch_objective).lower(case.design, one_device).compile()
-        naive = jax.jit(naive_fn).lower(one_device).compile()
-        jax.block_until_ready((library(case.design, one_device), naive(one_device)))
-        library_runs, naive_runs = [], []
-        for _ in range(repeats):
-            library_runs += time_runs(library, case.design, one_device, repeats=1)
-            naive_runs += time_runs(naive, one_device, repeats=1)
+    if "diffrax_rk4" in compiled:
         out.update(
-            jax_batch_run_s_one_device=min(library_runs),
-            jax_steps_per_s_one_device=batch * steps / min(library_runs),
-            naive_batch_run_s_one_device=min(naive_runs),
-            forward_over_naive_throughput_one_device=min(naive_runs) / min(library_runs),
+            diffrax_compile_s=compile_s["diffrax_rk4"],
+            diffrax_batch_run_s=min(runs["diffrax_rk4"]),
+            diffrax_batch_runs_s=runs["diffrax_rk4"],
+            diffrax_steps_per_s=batch * steps / min(runs["diffrax_rk4"]),
+            forward_over_diffrax_throughput=min(runs["diffrax_rk4"]) / run_s,
+            diffrax_vs_hpsjax_relative_difference=float(np.max(np.abs(values["diffrax_rk4"] / values["hpsjax"] - 1.0))),
         )
+    if jax.device_count() > 1:
+        progress("the same on one device, alternating ...")
+        one = {
+            name: (jax.jit(fn).lower(*args, one_device).compile(), args + (one_device,))
+            for name, (fn, args) in implementations.items()
+        }
+        for function, args in one.values():
+            jax.block_until_ready(function(*args))
+        runs1 = alternating_runs(one, repeats)
+        out.update(
+            jax_batch_run_s_one_device=min(runs1["hpsjax"]),
+            jax_steps_per_s_one_device=batch * steps / min(runs1["hpsjax"]),
+            naive_batch_run_s_one_device=min(runs1["naive_jax"]),
+            forward_over_naive_throughput_one_device=min(runs1["naive_jax"]) / min(runs1["hpsjax"]),
+            forward_one_device_load_average_1min=os.getloadavg()[0],
+        )
+        if "diffrax_rk4" in runs1:
+            out["forward_over_diffrax_throughput_one_device"] = min(runs1["diffrax_rk4"]) / min(runs1["hpsjax"])
 
     progress("hpsjax gradient (forward mode, in a child process) ...")
     child = measure_in_child("forward", batch, steps, repeats)
@@ -801,6 +967,10 @@ def run_benchmark(
         f"acceleration at t = k dt, first {min(batch, reference_loads)} loads (SciPy: load 0)"
     )
 
+    if convergence_loads:
+        progress(f"convergence: dt, dt/2, dt/4 against dt/8, {convergence_loads} loads ...")
+        out.update(convergence(steps, convergence_loads))
+
     progress("reference nitrogen (reference-ee) beside BWR, alternating runs ...")
     out.update(reference_step_cost(case, masses, repeats=repeats))
 
@@ -823,6 +993,8 @@ def run_benchmark(
         "scipy_rk45": scipy_objective[0],
         "reference_dt_over_4": float(reference[0]),
     }
+    if "diffrax_rk4" in values:
+        out["objective_load0"]["diffrax_rk4"] = float(values["diffrax_rk4"][0])
     out["relative_difference_load0"] = {
         "naive_vs_hpsjax": abs(float(naive_objective[0]) / objective0 - 1),
         "scipy_vs_hpsjax": abs(scipy_objective[0] / objective0 - 1),
@@ -838,6 +1010,7 @@ def run_benchmark(
         "reverse_gradient_at_most_5x_forward": out.get("reverse_grad_over_forward", np.inf) <= 5,
         "reverse_gradient_peak_memory_at_most_2GiB": out.get("reverse_grad_peak_memory_bytes", np.inf) <= 2**31,
         "wk_relative_error_at_most_1e-6": errors["hpsjax"] <= 1e-6,
+        "wk_relative_error_of_every_method_at_most_1e-6": max(errors.values()) <= 1e-6,
     }
     return out
 
@@ -929,6 +1102,7 @@ def main(argv=None) -> int:
         repeats=1 if args.quick else args.repeats,
         reverse_batch=((0 if args.quick else None) if args.reverse_batch is None else args.reverse_batch),
         grad16_batch=((0 if args.quick else 128) if args.grad16_batch is None else args.grad16_batch),
+        convergence_loads=2 if args.quick else 8,
         progress=progress,
     )
     full_batch = (0 if args.quick else 64) if args.full_vehicle_batch is None else args.full_vehicle_batch

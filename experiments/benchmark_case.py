@@ -7,8 +7,9 @@ its own copy of the constants and the prototype does not import the benchmark th
 The case: a quarter car (580-760 kg corner loads drawn from
 `hpsjax.design.LoadDistribution`, seed 0, accumulators charged at the nominal 600 kg), the 4S4 strut with the
 linear damper network and valve 3 closed, BWR nitrogen with the energy equation (Els 2006), an ISO 8608 class C
-road (seed 8608, 0.05 m samples, the natural cubic spline through them: `hpsjax.road.SampledProfile`) at 20 m/s,
-10 s at dt = 1 ms (10,000 RK4 steps), float64. The objective of one load is the ISO 2631-1 Wk-weighted RMS
+road (seed 8608, 0.05 m samples) as the tyre sees it (`hpsjax.road.enveloped`: the moving average over the
+contact length `CONTACT_LENGTH`; the natural cubic spline through the averaged samples) at 20 m/s, 10 s at
+dt = 1 ms (10,000 RK4 steps), float64. The objective of one load is the ISO 2631-1 Wk-weighted RMS
 sprung acceleration; the two design variables are the accumulator 1 volume and the damper 1 coefficient.
 """
 
@@ -17,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpsjax.design import LoadDistribution
-from hpsjax.road import iso8608_profile, sample_road
+from hpsjax.road import enveloped, iso8608_profile, sample_road
 
 SPEED = 20.0  # m/s
 ROAD_SEED = 8608
@@ -26,6 +27,14 @@ STEPS = 10_000
 DT = 1e-3  # s
 NOMINAL_SPRUNG_MASS = 600.0  # kg, QuarterCar's default sprung mass: the accumulators are charged for it
 DESIGN = (1.0e-4, 3000.0)  # accumulator 1 volume m^3, damper 1 coefficient N s/m
+#: Contact-patch length of the benchmark's tyre, m: the chord 2 sqrt(2 R d) of a wheel of radius R = 0.4 m (a
+#: 235/85 R16, about 0.40 m loaded radius) deflected by d = F/k_t = (600 + 80) kg x 9.81 / 400 kN/m = 16.7 mm,
+#: 0.23 m, rounded down to 4 samples of 0.05 m (an even count, so that the moving average removes the grid's
+#: Nyquist component exactly). The point-contact profile carries content up to the grid's 10 cycles/m, 200 Hz at
+#: 20 m/s, which a real tyre bridges (Gillespie, *Fundamentals of Vehicle Dynamics*, 1992, ch. 5) and which RK4 at
+#: 1 ms does not resolve (omega dt up to 1.3): the enveloped road takes the benchmark's Wk objective at dt = 1 ms
+#: from 2.7e-6 to 2e-7 of the converged value, at fourth order (docs/performance.md).
+CONTACT_LENGTH = 0.2  # m
 
 #: Every parameter value of the case (SI units), the one list that each implementation builds its model from.
 #: The values are pinned to those the published benchmark has used since it was founded (the library's defaults
@@ -54,8 +63,9 @@ PARAMETERS = {
 
 
 def road(steps: int = STEPS, dt: float = DT):
-    """The ISO 8608 class C profile, long enough for `steps` steps of `dt` at `SPEED` (plus 5 m)."""
-    return iso8608_profile("C", SPEED * steps * dt + 5.0, seed=ROAD_SEED)
+    """The ISO 8608 class C profile, long enough for `steps` steps of `dt` at `SPEED` (plus 5 m), enveloped over
+    the tyre's contact length `CONTACT_LENGTH`."""
+    return enveloped(iso8608_profile("C", SPEED * steps * dt + 5.0, seed=ROAD_SEED), CONTACT_LENGTH)
 
 
 def road_input(steps: int = STEPS, dt: float = DT):

@@ -80,10 +80,26 @@ def test_gradient_is_finite_and_nonzero(quick):
 
 def test_accuracy_is_reported_beside_the_timings(quick):
     errors = quick["wk_relative_error"]
-    assert set(errors) == {"hpsjax", "naive_jax", "scipy_rk45"}
+    assert set(errors) - {"diffrax_rk4"} == {"hpsjax", "naive_jax", "scipy_rk45"}
     assert all(0 < e < 1e-4 for e in errors.values()), errors
     assert errors["naive_jax"] == pytest.approx(errors["hpsjax"], rel=1e-6)  # same RK4, same inputs
     assert quick["naive_device_count"] == quick["device_count"]  # the prototype runs on the same devices
+    # the convergence study: errors at dt, dt/2, dt/4 against dt/8, falling
+    e1, e2, e4 = quick["wk_convergence_relative_error"]
+    assert e1 > e2 > e4 > 0 and len(quick["wk_convergence_order"]) == 2
+
+
+def test_diffrax_column_is_the_same_rk4():
+    """diffrax's classical RK4 (the optional `bench` extra) on hpsjax's right-hand side gives hpsjax's objective to
+    rounding: the same tableau, step and road samples."""
+    pytest.importorskip("diffrax")
+    import jax.numpy as jnp
+
+    case = benchmark.BenchmarkCase(steps=100)
+    masses = jnp.asarray(case.sprung_masses(2))
+    library = np.asarray(case.batch_objective(case.design, masses))
+    diffrax = np.asarray(benchmark.diffrax_batch_objective(case)(case.design, masses))
+    np.testing.assert_allclose(diffrax, library, rtol=1e-12)
 
 
 def test_hpsjax_model_is_built_from_the_case_parameters():
