@@ -248,14 +248,22 @@ def time_runs(compiled, *args, repeats: int) -> list[float]:
     return runs
 
 
-def alternating_runs(compiled: dict, repeats: int) -> dict:
+def alternating_runs(compiled: dict, repeats: int, cpu_times: dict | None = None) -> dict:
     """{name: [run s, ...]}: each compiled function (name -> (function, args)) run once per round, `repeats`
-    rounds, the order reversed every other round, so that every implementation sees the same minutes."""
+    rounds, the order reversed every other round, so that every implementation sees the same minutes. With
+    `cpu_times` (a dict), the process CPU time of each run is appended there too (on a loaded host the wall time
+    also counts the waits for a core; the CPU time does not)."""
     runs = {name: [] for name in compiled}
+    for name in compiled:
+        if cpu_times is not None:
+            cpu_times[name] = []
     for repeat in range(repeats):
         for name in list(compiled) if repeat % 2 == 0 else list(compiled)[::-1]:
             function, args = compiled[name]
+            cpu = time.process_time()
             runs[name] += time_runs(function, *args, repeats=1)
+            if cpu_times is not None:
+                cpu_times[name].append(time.process_time() - cpu)
     return runs
 
 
@@ -768,7 +776,8 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
     objective = {name: np.asarray(jax.block_until_ready(f(*a))) for name, (f, a) in compiled.items()}
     if not np.all(np.isfinite(objective["full_vehicle"])):
         raise RuntimeError("the full vehicle's benchmark run is not finite")
-    runs = alternating_runs(compiled, repeats)
+    cpu = {}
+    runs = alternating_runs(compiled, repeats, cpu)
     load_runs = os.getloadavg()[0]
     progress("full vehicle: jit(grad) compile ...")
     start = time.perf_counter()
@@ -785,7 +794,10 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
         "benchmark_quarter_car_steps_per_s": rate["benchmark_quarter_car"],
         "full_vehicle_step_over_quarter_car_step": rate["quarter_car"] / rate["full_vehicle"],
         "full_vehicle_step_over_benchmark_quarter_car_step": rate["benchmark_quarter_car"] / rate["full_vehicle"],
+        "full_vehicle_step_over_quarter_car_step_cpu_time": min(cpu["full_vehicle"]) / min(cpu["quarter_car"]),
         "full_vehicle_runs_s": runs["full_vehicle"],
+        "full_vehicle_cpu_s": cpu["full_vehicle"],
+        "quarter_car_cpu_s": cpu["quarter_car"],
         "quarter_car_runs_s": runs["quarter_car"],
         "benchmark_quarter_car_runs_s": runs["benchmark_quarter_car"],
         "full_vehicle_compile_s": full_compile_s,
@@ -854,7 +866,8 @@ def run_benchmark(
         values[name] = np.asarray(jax.block_until_ready(compiled[name](*args, masses)))
         errors[name] = relative_error(values[name][:reference_loads], reference)
     progress(f"alternating forward runs on {jax.device_count()} device(s) ...")
-    runs = alternating_runs({n: (compiled[n], implementations[n][1] + (masses,)) for n in compiled}, repeats)
+    cpu = {}
+    runs = alternating_runs({n: (compiled[n], implementations[n][1] + (masses,)) for n in compiled}, repeats, cpu)
     objective, naive_objective = values["hpsjax"], values["naive_jax"]
     run_s = min(runs["hpsjax"])
     out.update(
@@ -869,6 +882,9 @@ def run_benchmark(
         naive_device_count=len(masses.sharding.device_set),
         forward_over_naive_throughput=min(runs["naive_jax"]) / run_s,
         forward_over_naive_pairwise_median=statistics.median(n / h for n, h in zip(runs["naive_jax"], runs["hpsjax"])),
+        jax_batch_cpu_s=min(cpu["hpsjax"]),
+        naive_batch_cpu_s=min(cpu["naive_jax"]),
+        forward_over_naive_cpu_time=min(cpu["naive_jax"]) / min(cpu["hpsjax"]),
         forward_load_average_1min=os.getloadavg()[0],
     )
     if "diffrax_rk4" in compiled:
@@ -878,6 +894,7 @@ def run_benchmark(
             diffrax_batch_runs_s=runs["diffrax_rk4"],
             diffrax_steps_per_s=batch * steps / min(runs["diffrax_rk4"]),
             forward_over_diffrax_throughput=min(runs["diffrax_rk4"]) / run_s,
+            forward_over_diffrax_cpu_time=min(cpu["diffrax_rk4"]) / min(cpu["hpsjax"]),
             diffrax_vs_hpsjax_relative_difference=float(np.max(np.abs(values["diffrax_rk4"] / values["hpsjax"] - 1.0))),
         )
     if jax.device_count() > 1:
@@ -888,12 +905,14 @@ def run_benchmark(
         }
         for function, args in one.values():
             jax.block_until_ready(function(*args))
-        runs1 = alternating_runs(one, repeats)
+        cpu1 = {}
+        runs1 = alternating_runs(one, repeats, cpu1)
         out.update(
             jax_batch_run_s_one_device=min(runs1["hpsjax"]),
             jax_steps_per_s_one_device=batch * steps / min(runs1["hpsjax"]),
             naive_batch_run_s_one_device=min(runs1["naive_jax"]),
             forward_over_naive_throughput_one_device=min(runs1["naive_jax"]) / min(runs1["hpsjax"]),
+            forward_over_naive_cpu_time_one_device=min(cpu1["naive_jax"]) / min(cpu1["hpsjax"]),
             forward_one_device_load_average_1min=os.getloadavg()[0],
         )
         if "diffrax_rk4" in runs1:
@@ -1004,6 +1023,7 @@ def run_benchmark(
     out["targets"] = {
         "time_per_sim_at_most_scipy_over_3000": out["speedup_per_sim"] >= 3000,
         "forward_at_least_3x_naive_same_devices": out["forward_over_naive_throughput"] >= 3,
+        "forward_at_least_3x_naive_same_devices_cpu_time": out["forward_over_naive_cpu_time"] >= 3,
         "gradient_at_most_4x_forward": out["grad_over_forward"] <= 4,
         "gradient_peak_memory_at_most_2GiB": (out["grad_peak_memory_bytes"] or np.inf) <= 2**31,
         "gradient_compile_at_most_10s": out["grad_compile_s"] <= 10,
@@ -1108,6 +1128,10 @@ def main(argv=None) -> int:
     full_batch = (0 if args.quick else 64) if args.full_vehicle_batch is None else args.full_vehicle_batch
     if full_batch:
         results.update(full_vehicle_speed(full_batch, steps, 1 if args.quick else args.repeats, progress))
+        results["targets"].update(
+            full_vehicle_step_at_most_5x_quarter_car_step=results["full_vehicle_step_over_quarter_car_step"] <= 5,
+            full_vehicle_grad_compile_at_most_15s=results["full_vehicle_grad_compile_s"] <= 15,
+        )
     if args.plot is not None:
         plot(results, args.plot)
     _common.write_json(args.json, results)
