@@ -472,7 +472,9 @@ def test_full_vehicle_strut_positions_and_the_measured_steering_channel():
 
     vehicle, _ = defender_110()
     y = np.asarray(C.lateral_positions(vehicle))
-    spacing = np.broadcast_to(np.asarray(vehicle.strut_spacing, dtype=float), (2,))
+    spacing = np.broadcast_to(
+        np.asarray(vehicle.track_width if vehicle.strut_spacing is None else vehicle.strut_spacing, dtype=float), (2,)
+    )
     np.testing.assert_allclose(y, 0.5 * spacing[[0, 0, 1, 1]] * np.array([1, -1, 1, -1]), rtol=1e-12)
     # the channel from a measured road-wheel angle: a_delta = G delta, its rate the backward difference
     gain, dt = 55.9, 1e-3

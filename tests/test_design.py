@@ -473,6 +473,8 @@ def test_study_simulates_the_full_vehicle_and_checks_every_corner():
     from hpsjax.strut import charge
 
     vehicle, strut = fv.defender_110()
+    # 60 % of the body on the rear axle, so that one axle's struts carry more (the preset is balanced 50/50)
+    vehicle = dataclasses.replace(vehicle, cg_to_front_axle=0.6 * vehicle.wheelbase)
     strut = strut.replace(levelling=True)
     excitation = fv.road_excitation(vehicle, DT, 150, 5.0, HalfCosineBump(0.03, 1.0, 0.3))
     study = design.Study(
@@ -491,12 +493,12 @@ def test_study_simulates_the_full_vehicle_and_checks_every_corner():
     assert aux["metric"] == pytest.approx(float(reference["wk_rms_seat_acceleration"]), rel=1e-10)
     assert aux["max_compression"] == pytest.approx(float(reference["max_compression"]), rel=1e-10)
     # a batch of three in calls of two (the second padded) equals one evaluation per load, in order
-    masses = np.array([2300.0, 2680.0, 2500.0])
+    masses = vehicle.sprung_mass + np.array([-100.0, 0.0, 250.0])
     batch = study.evaluate_batch({k: np.full(3, v) for k, v in x.items()}, masses)[0]
     single = [study.evaluate_one(x, m)[0] for m in masses]
     np.testing.assert_allclose(batch, single, rtol=1e-12)
     assert single[1] == pytest.approx(j, rel=1e-12) and single[0] != pytest.approx(j, rel=1e-6)
-    # static state: the rear struts (1,850 kg axle at GVM) have the highest full-stroke pressure
+    # static state: the more heavily loaded rear struts have the highest full-stroke pressure
     state = study.static_state(x)
     assert state["strut"] in (2, 3)
     rear_load = float(vehicle.strut_load(vehicle.sprung_mass)[2])
