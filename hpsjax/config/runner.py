@@ -83,11 +83,23 @@ def _diverged(trajectory: Trajectory, index: int, window: int = 20) -> bool:
 # docs/validation/gas-models.md): a run that leaves it gets a warning with the numbers.
 ENVELOPE_PRESSURE = (0.05e6, 80e6)  # Pa
 ENVELOPE_TEMPERATURE = (200.0, 500.0)  # K
+# The roll plane and the full vehicle linearise the body's roll and pitch (sin x = x, cos x = 1): the error in the
+# sines is about x^2/6, 1 % at 0.245 rad (14 degrees); a body that rolls further is also near rollover.
+ENVELOPE_BODY_ANGLE = 0.245  # rad
 
 
 def envelope_warnings(metrics: dict[str, float], trajectory: Trajectory) -> list[str]:
-    """Sentences with the numbers, one per way in which the run left the gas models' validated envelope."""
+    """Sentences with the numbers, one per way in which the run left the models' validated envelope: the gas
+    models' pressure and temperature range, and the small-angle kinematics of the body's roll and pitch."""
     warnings = []
+    for name, motion in (("peak_roll_angle", "rolled"), ("peak_pitch_angle", "pitched")):
+        angle = metrics.get(name)
+        if angle is not None and abs(angle) > ENVELOPE_BODY_ANGLE:
+            warnings.append(
+                f"the body {motion} to {math.degrees(abs(angle)):.3g} degrees ({abs(angle):.3g} rad), beyond the "
+                f"{math.degrees(ENVELOPE_BODY_ANGLE):.3g} degrees to which the model's small-angle kinematics "
+                "hold to 1 %: the results there are not physical (a vehicle rolling so far is near rollover)"
+            )
     peak_p, peak_t = metrics["peak_gas_pressure"], metrics["peak_gas_temperature"]
     low_p = float(np.min(np.asarray(trajectory.history["gas_pressure"])))
     low_t = float(np.min(np.asarray(trajectory.history["gas_temperature"])))
