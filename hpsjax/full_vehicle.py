@@ -26,20 +26,24 @@ generalised velocities u = (w, p, q, v, r, w_u,FL..RR) every kinematic quantity 
 - lateral velocity of the contact patches of an axle (frame axes): c_i = v + x_i r + (h - h_rc) p
   + h_rc (w_uL - w_uR)/t: the body's roll-centre point carries the axle laterally (the body rolls about the roll
   centre relative to the axle) and the axle's roll on its tyres swings it about the ground;
+- lateral velocity of the unsprung masses of an axle, at the wheel-centre height h_u (their centre of gravity):
+  l_i = c_i - h_u (w_uL - w_uR)/t, the same rigid axle's point h_u higher;
 - longitudinal velocity of contact patch i: U - y_i r (y_i = +-t/2).
 
 The kinetic energy T = 1/2 u^T M u (sprung mass: m_s (v^2 + w^2), I_x p^2, I_y q^2, I_z r^2 about its CG;
-unsprung point masses: m_u (w_u^2 + c^2 + (y r)^2), lumped at the ground for their lateral motion) gives the
-constant mass matrix M, inverted once per simulation. The equations of motion are
+unsprung point masses at the wheels: m_u (w_u^2 + l^2 + (y r)^2), their lateral motion at the wheel centre)
+gives the constant mass matrix M, inverted once per simulation. The equations of motion are
 
     M u' = -S^T F_strut + E_u^T F_tyre,z + C^T F_y,frame + L^T F_x,frame - g (m_s e_w + m_u E_u^T 1)
-           + m_s g h' sin(phi) e_p - U r (m_s e_v + C^T m_u),
+           + m_s g h' sin(phi) e_p - U r (m_s e_v + W^T m_u),
 
-with S, C, L the strut, contact-lateral and contact-longitudinal matrices, h' = h - (b h_rc,f + a h_rc,r)/L the
-CG's height above the roll axis (the destabilising gravity moment of the roll plane), and the last term the
-transport acceleration U r of every mass in the rotating frame. Through C the lateral tyre forces give the roll
-moment F_y (h - h_rc) on the body and the kinematic load transfer +-F_y h_rc/t on the axle's wheels. A drive force
-F_drive = m U' - r (m_s v + sum m_u c_i) - sum F_x (m the whole mass) gives the forward speed its prescribed
+with S, C, L the strut, contact-lateral and contact-longitudinal matrices, W the unsprung masses' lateral matrix
+(l = W u), h' = h - (b h_rc,f + a h_rc,r)/L the CG's height above the roll axis (the destabilising gravity moment
+of the roll plane), and the last term the transport acceleration U r of every mass in the rotating frame. Through
+C the lateral tyre forces give the roll moment F_y (h - h_rc) on the body and the kinematic load transfer
++-F_y h_rc/t on the axle's wheels; through W the unsprung masses' own lateral inertia m_u a_y at h_u moves
++-2 m_u a_y h_u/t across each axle straight to its tyres, as in the roll plane (`hpsjax.vehicle.RollPlane`). A
+drive force F_drive = m U' - r (m_s v + sum m_u l_i) - sum F_x (m the whole mass) gives the forward speed its prescribed
 history; its power enters the energy balance. The forward motion is prescribed, not a degree of freedom: with the
 unsprung masses equal left and right, U' does not enter the other equations (the kinetic energy is
 1/2 m U^2 + 1/2 u^T M u exactly), and the drive force and the inertia force m U' are taken to act in the plane of
@@ -108,6 +112,9 @@ class FullVehicle:
             on a beam axle).
         roll_centre_height: height of each axle's roll centre above the ground, m (pair).
         unsprung_mass: per wheel, kg (pair).
+        wheel_centre_height: height h_u of the unsprung masses' centre of gravity (the wheel centre: the tyre's
+            loaded radius) above the ground, m (pair); their own lateral inertia moves 2 m_u a_y h_u/t across the
+            axle, as in the roll plane.
         tyre_stiffness: vertical, per tyre, N/m (pair).
         tyre_damping: vertical, per tyre, N s/m (pair).
         tyre: the lateral tyre model of all four wheels (`hpsjax.tyre.MagicFormulaTyre`: Magic Formula lateral
@@ -130,6 +137,7 @@ class FullVehicle:
     strut_spacing: Any = None  # m (the track)
     roll_centre_height: Any = DEFENDER_110_DATA.roll_centre_height  # m, 0.30
     unsprung_mass: Any = DEFENDER_110_DATA.unsprung_mass  # kg, 80
+    wheel_centre_height: Any = DEFENDER_110_DATA.wheel_centre_height  # m, 0.38
     tyre_stiffness: Any = DEFENDER_110_DATA.tyre_stiffness  # N/m, 275e3
     tyre_damping: Any = DEFENDER_110_DATA.tyre_damping  # N s/m, 0
     tyre: MagicFormulaTyre = dataclasses.field(default_factory=default_tyre)
@@ -176,6 +184,7 @@ class FullVehicle:
                 upper_inclusive=False,
             )
         check_positive("unsprung_mass", self.unsprung_mass, "kg")
+        check_range("wheel_centre_height", self.wheel_centre_height, "m", lower=0.0, lower_inclusive=True, upper=2.0)
         check_positive("tyre_stiffness", self.tyre_stiffness, "N/m")
         check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True)
         self.tyre.validate()
@@ -238,15 +247,29 @@ class FullVehicle:
         longitudinal = jnp.zeros((4, _N_U)).at[:, _R].set(-y)
         return strut, contact, longitudinal
 
+    def unsprung_lateral_matrix(self):
+        """W (4, 9): the lateral velocities (frame axes) of the unsprung masses at the wheel-centre height h_u,
+        l_i = W u = c_i - h_u (w_uL - w_uR)/t, the contact-patch velocity c_i less the axle's roll on its tyres
+        times h_u (the axle is rigid: its point h_u above the ground)."""
+        _, contact, _ = self.kinematics()
+        t = _corners(self.track_width)
+        h_u = _corners(self.wheel_centre_height)
+        left = np.array([0, 0, 2, 2])
+        rows = np.arange(4)
+        return contact.at[rows, 5 + left].add(-h_u / t).at[rows, 6 + left].add(h_u / t)
+
     def mass_matrix(self):
         """The constant mass matrix M (9, 9) of the kinetic energy 1/2 u^T M u, kg (kg m, kg m^2)."""
-        _, contact, longitudinal = self.kinematics()
+        _, _, longitudinal = self.kinematics()
+        unsprung_lateral = self.unsprung_lateral_matrix()
         m_u = _corners(self.unsprung_mass)
         body = jnp.stack(
             [self.sprung_mass, self.roll_inertia, self.pitch_inertia, self.sprung_mass, self.yaw_inertia]
         ).astype(float)
         diagonal = jnp.concatenate([body, m_u])
-        lateral = contact.T @ (m_u[:, None] * contact) + longitudinal.T @ (m_u[:, None] * longitudinal)
+        lateral = unsprung_lateral.T @ (m_u[:, None] * unsprung_lateral) + longitudinal.T @ (
+            m_u[:, None] * longitudinal
+        )
         return jnp.diag(diagonal) + lateral
 
 
@@ -363,6 +386,7 @@ class FullSetup:
     strut_matrix: jax.Array  # (4, 9)
     contact_matrix: jax.Array  # (4, 9)
     longitudinal_matrix: jax.Array  # (4, 9)
+    unsprung_lateral_matrix: jax.Array  # (4, 9), the unsprung masses' lateral velocities at the wheel centres
     speed: Any  # m/s: a scalar, or a speed history with `speed(t)` (`forward_speed`)
     driver: Any = None
     path: Any = None
@@ -390,6 +414,7 @@ def make_setup(vehicle: FullVehicle, strut: Strut, excitation: FullExcitation | 
         strut_matrix=strut_matrix,
         contact_matrix=contact,
         longitudinal_matrix=longitudinal,
+        unsprung_lateral_matrix=vehicle.unsprung_lateral_matrix(),
         speed=speed,
         driver=None if excitation is None else excitation.driver,
         path=None if excitation is None else excitation.path,
@@ -509,7 +534,7 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
         -setup.strut_matrix.T @ strut_force
         + setup.contact_matrix.T @ force_y
         + setup.longitudinal_matrix.T @ force_x
-        - transport * (setup.contact_matrix.T @ m_u)
+        - transport * (setup.unsprung_lateral_matrix.T @ m_u)
     )
     generalised = generalised.at[5:].add(tyre_force - m_u * GRAVITY)
     generalised = generalised.at[_W].add(-m_s * GRAVITY).at[_V].add(-transport * m_s)
@@ -539,7 +564,7 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
         jnp.ones_like(y.time),
     )
 
-    lateral_momentum = m_s * lateral_velocity + jnp.sum(m_u * contact_lateral)
+    lateral_momentum = m_s * lateral_velocity + jnp.sum(m_u * (setup.unsprung_lateral_matrix @ u))
     drive_force = (m_s + jnp.sum(m_u)) * speed_rate - yaw_rate * lateral_momentum - jnp.sum(force_x)
     tyre_loss = jnp.where(tyre_force > 0, c_t * (road_rate - y.unsprung_velocity) ** 2, 0.0)
     outputs = {

@@ -87,6 +87,7 @@ SLOW = (
     "tests/test_full_vehicle.py::test_obstacle_avoidance_clean_with_the_tuned_driver",
     "tests/test_full_vehicle.py::test_planar_kinematics_large_yaw",
     "tests/test_full_vehicle.py::test_steady_state_cornering_against_bicycle_model_and_roll_closed_form",
+    "tests/test_full_vehicle.py::test_steady_state_lateral_load_transfer_per_axle_against_statics",
     "tests/test_full_vehicle.py::test_vmap_over_loads_equals_loop",
     "tests/test_gas.py::test_charge_mass_gradient_against_finite_differences",
     "tests/test_gas.py::test_check_grads_on_gas_functions",

@@ -39,6 +39,7 @@ def decoupled_vehicle(**changes):
         strut_spacing=(1.2, 1.3),
         roll_centre_height=(0.4, 0.5),
         unsprung_mass=(90.0, 85.0),
+        wheel_centre_height=(0.40, 0.37),
         tyre_stiffness=(420e3, 380e3),
         tyre_damping=(300.0, 250.0),
     )
@@ -79,6 +80,12 @@ def test_kinematic_matrices_against_rigid_body_rotation():
     centre = np.stack([x, 0 * x, h_rc - v.cg_height], axis=1) @ rotation(phi, 0.0).T
     lateral_exact = centre[:, 1] + h_rc * axle_roll  # the axle swings about the ground by its roll
     np.testing.assert_allclose(contact @ position, lateral_exact, rtol=1e-5, atol=1e-16)
+    # the unsprung masses at the wheel centres, h_u above the ground on the same axle
+    h_u = np.asarray(fv._corners(v.wheel_centre_height))
+    wheel_centre_exact = centre[:, 1] + (h_rc - h_u) * axle_roll
+    np.testing.assert_allclose(
+        np.asarray(v.unsprung_lateral_matrix()) @ position, wheel_centre_exact, rtol=1e-5, atol=1e-16
+    )
 
 
 def test_planar_kinematics_large_yaw():
@@ -156,9 +163,10 @@ def steady_values(history, *names):
 
 
 def roll_gradient_closed_form(vehicle, strut, setup):
-    """dphi/da_y = [m_s h' + sum_j K_s,j h_rc,j m_j/(K_s,j + K_t,j)] / (K_eff - m_s g h'),
+    """dphi/da_y = [m_s h' + sum_j K_s,j (m_j h_rc,j + 2 m_u,j h_u,j)/(K_s,j + K_t,j)] / (K_eff - m_s g h'),
     K_eff = sum_j K_s,j K_t,j/(K_s,j + K_t,j), with K_s = k_s s^2/2 (strut roll stiffness, k_s = p_s A^2/V_s for
-    the isothermal gas), K_t = k_t t^2/2, m_j = m_s b/L, m_s a/L the axles' sprung shares, rad/(m/s^2)."""
+    the isothermal gas), K_t = k_t t^2/2, m_j = m_s b/L, m_s a/L the axles' sprung shares; 2 m_u,j a_y h_u,j is
+    the unsprung masses' own moment on axle j, which rolls the axle on its tyres, rad/(m/s^2)."""
     p_s = np.asarray(setup.charge.static_pressure)
     volume = np.asarray(jnp.sum(setup.charge.static_volumes, axis=-1))
     k_s = p_s * strut.piston_area**2 / volume
@@ -170,7 +178,8 @@ def roll_gradient_closed_form(vehicle, strut, setup):
     h_axis = vehicle.cg_height - (b * h_rc[0] + a * h_rc[1]) / WHEELBASE
     shares = MASS * np.array([b, a]) / WHEELBASE
     k_eff = np.sum(k_strut * k_tyre / (k_strut + k_tyre))
-    return (MASS * h_axis + np.sum(k_strut * h_rc * shares / (k_strut + k_tyre))) / (k_eff - MASS * GRAVITY * h_axis)
+    axle_moment = shares * h_rc + 2 * np.asarray(vehicle.unsprung_mass) * np.asarray(vehicle.wheel_centre_height)
+    return (MASS * h_axis + np.sum(k_strut * axle_moment / (k_strut + k_tyre))) / (k_eff - MASS * GRAVITY * h_axis)
 
 
 @pytest.mark.parametrize(
@@ -244,6 +253,49 @@ def test_steady_state_cornering_against_bicycle_model_and_roll_closed_form(pisto
         f"{roll2 / a2:.6g}), closed form {closed_form:.6g}: {roll_gradient / closed_form - 1:.2e}"
     )
     assert abs(roll_gradient / closed_form - 1.0) < 0.02, (roll_gradient, closed_form)
+
+
+def test_steady_state_lateral_load_transfer_per_axle_against_statics():
+    """In a steady turn (0.004 rad steer at 15 m/s, the cornering test's vehicle) each axle's lateral load transfer
+    dF_j = (F_z,R - F_z,L)/2 against the statics of the axle (moments about its ground centre, steady state):
+
+        dF_j t_j = m_j a_y h_rc,j + (s_j/2)(S_R - S_L)_j + 2 m_u,j a_y h_u,j,
+
+    the sprung share m_j = m_s b/L, m_s a/L through the roll centre (the body's lateral and yaw balance), the
+    struts' roll moment from the strut forces S, and the unsprung masses' own inertia at the wheel-centre height.
+    And the sum over the axles against the whole vehicle's roll moment, a_y and the roll angle phi only (the body's
+    moment balance about its CG, the struts eliminated): sum_j dF_j t_j = m_s a_y h + sum_j 2 m_u,j a_y h_u,j
+    + m_s g h' sin(phi), as the roll plane's (docs/models/vehicles.md). Measured: a_y = 0.298 m/s^2, the statics
+    within 1.1e-5 of the transfer (the steady state's own settling is checked to 1e-4); the unsprung part is
+    3.0 % (front) and 2.7 % (rear) of the transfer, 270 times the tolerance."""
+    vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
+    strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0))
+    steer, speed = 0.004, 15.0
+    ex = fv.road_excitation(
+        vehicle, DT, STEADY_STEPS, speed, steering=lambda t: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2)))
+    )
+    tr = sim.simulate(
+        vehicle, strut, ex, DT, outputs=("body_position", "lateral_acceleration", "tyre_force", "strut_force")
+    )
+    body, ay, tyre, strut_force = steady_values(
+        tr.history, "body_position", "lateral_acceleration", "tyre_force", "strut_force"
+    )
+    a, b = CG_FRONT, WHEELBASE - CG_FRONT
+    t, s = np.asarray(vehicle.track_width), np.asarray(vehicle.strut_spacing)
+    h_rc, h_u = np.asarray(vehicle.roll_centre_height), np.asarray(vehicle.wheel_centre_height)
+    m_u = np.asarray(vehicle.unsprung_mass)
+    shares = MASS * np.array([b, a]) / WHEELBASE
+    transfer = 0.5 * (tyre[[1, 3]] - tyre[[0, 2]])  # per axle, right minus left over 2
+    strut_moment = 0.5 * s * (strut_force[[1, 3]] - strut_force[[0, 2]])
+    unsprung = 2 * m_u * ay * h_u / t
+    statics = (shares * ay * h_rc + strut_moment) / t + unsprung
+    print(f"a_y {ay:.4f} m/s^2, transfer {transfer} N, statics {statics} N, unsprung part {unsprung / transfer}")
+    assert 0.2 < ay < 1.0
+    assert np.all(unsprung / transfer > 0.02)
+    np.testing.assert_allclose(transfer, statics, rtol=1e-4)
+    h_axis = vehicle.cg_height - (b * h_rc[0] + a * h_rc[1]) / WHEELBASE
+    whole = MASS * ay * vehicle.cg_height + np.sum(2 * m_u * ay * h_u) + MASS * GRAVITY * h_axis * np.sin(body[1])
+    np.testing.assert_allclose(np.sum(transfer * t), whole, rtol=1e-4)
 
 
 def test_iso4138_rising_speed_circle_against_bicycle_model():
@@ -466,6 +518,7 @@ def newton_euler_rhs(vehicle, strut, speed, road, steering):
     t = np.asarray(fv._pair(vehicle.track_width))
     s = np.asarray(fv._pair(vehicle.strut_spacing))
     h_rc = np.asarray(fv._pair(vehicle.roll_centre_height))
+    h_u = np.asarray(fv._pair(vehicle.wheel_centre_height))
     m_u = np.asarray(fv._pair(vehicle.unsprung_mass))
     k_t, c_t = np.asarray(fv._pair(vehicle.tyre_stiffness)), np.asarray(fv._pair(vehicle.tyre_damping))
     h_axis = h - (b * h_rc[0] + a * h_rc[1]) / vehicle.wheelbase
@@ -556,13 +609,14 @@ def newton_euler_rhs(vehicle, strut, speed, road, steering):
         matrix[0, 0] = m_s
         matrix[0, 5:7] = -1.0
         rhs_vec[0] = -m_s * transport
-        # axle lateral: 2 m_u (c_j' + U r) = F_y,j - F_l,j, c_j' = v' + x_j r' + (h - h_rc) p' + h_rc phi_a''
+        # axle lateral, at its centre of gravity (the wheel centres, h_u above the ground):
+        # 2 m_u (l_j' + U r) = F_y,j - F_l,j, l_j' = v' + x_j r' + (h - h_rc) p' + (h_rc - h_u) phi_a''
         for j in range(2):
             row = 1 + j
             matrix[row, 0] = 2 * m_u[j]
             matrix[row, 1] = 2 * m_u[j] * x_axle[j]
             matrix[row, 2] = 2 * m_u[j] * (h - h_rc[j])
-            matrix[row, 3 + j] = 2 * m_u[j] * h_rc[j]
+            matrix[row, 3 + j] = 2 * m_u[j] * (h_rc[j] - h_u[j])
             matrix[row, 5 + j] = 1.0
             rhs_vec[row] = force_y[j].sum() - 2 * m_u[j] * transport
         # whole-vehicle yaw about the CG
@@ -578,13 +632,16 @@ def newton_euler_rhs(vehicle, strut, speed, road, steering):
         matrix[4, 2] = i_x
         matrix[4, 5:7] = -(h - h_rc)
         rhs_vec[4] = roll_struts + m_s * GRAVITY * h_axis * np.sin(phi)
-        # axle roll about its ground centre: 2 m_u (t/2)^2 phi_a'' = (t/2)(F_tL - F_tR) - (s/2)(F_sL - F_sR)
-        #                                                            + h_rc F_l
+        # axle roll about its centre of gravity (h_u above the ground): the link force -F_l acts h_rc - h_u above
+        # it, the tyres' lateral forces h_u below it:
+        # 2 m_u (t/2)^2 phi_a'' = (t/2)(F_tL - F_tR) - (s/2)(F_sL - F_sR) + (h_rc - h_u) F_l + h_u F_y,j
         for j in range(2):
             matrix[5 + j, 3 + j] = 2 * m_u[j] * (t[j] / 2) ** 2
-            matrix[5 + j, 5 + j] = -h_rc[j]
-            rhs_vec[5 + j] = t[j] / 2 * (tyre_load[j, 0] - tyre_load[j, 1]) - s[j] / 2 * (
-                strut_force[j, 0] - strut_force[j, 1]
+            matrix[5 + j, 5 + j] = -(h_rc[j] - h_u[j])
+            rhs_vec[5 + j] = (
+                t[j] / 2 * (tyre_load[j, 0] - tyre_load[j, 1])
+                - s[j] / 2 * (strut_force[j, 0] - strut_force[j, 1])
+                + h_u[j] * force_y[j].sum()
             )
         solution = np.linalg.solve(matrix, rhs_vec)
         v_acc, r_acc, p_acc = solution[:3]
