@@ -818,6 +818,7 @@ def test_vmap_over_loads_equals_loop():
         ({"roll_centre_height": (0.4, 1.2)}, "roll_centre_height"),
         ({"strut_spacing": 1.6}, "strut_spacing"),
         ({"unsprung_mass": (80.0, 0.0)}, "unsprung_mass"),
+        ({"wheel_centre_height": (0.4, -0.01)}, "wheel_centre_height"),
     ],
 )
 def test_bad_parameters_are_rejected(changes, match):
@@ -955,3 +956,14 @@ def test_cli_strut_rear_overrides_and_errors(tmp_path):
     )
     with pytest.raises(ConfigError, match=r"\[vehicle\] unsprung_mass"):
         load_config(config)
+    for value, accepted in (("[0.40, 0.36]", True), ("-0.1", False)):
+        config.write_text(
+            FULL_CONFIG.format(pitch_inertia=4000.0, rear="").replace(
+                "unsprung_mass = [90.0, 85.0]", f"unsprung_mass = [90.0, 85.0]\nwheel_centre_height = {value}"
+            )
+        )
+        if accepted:
+            assert load_config(config).vehicle.wheel_centre_height == (0.40, 0.36)
+        else:
+            with pytest.raises(ConfigError, match=r"\[vehicle\] wheel_centre_height"):
+                load_config(config)

@@ -457,6 +457,18 @@ SECTIONS: dict[str, tuple[Option, ...]] = {
             models=_FULL,
         ),
         Option(
+            "wheel_centre_height",
+            "axle",
+            "m",
+            _field_default(FullVehicle, "wheel_centre_height"),
+            "height of the unsprung masses' centre of gravity (the wheel centre) above the ground: a number, or "
+            "[front, rear] (their lateral inertia moves 2 m_u a_y h_u/track to the tyres)",
+            lower=0.0,
+            upper=2.0,
+            lower_inclusive=True,
+            models=_FULL,
+        ),
+        Option(
             "speed",
             "number",
             "m/s",
