@@ -439,6 +439,8 @@ def test_one_set_of_defaults_for_the_three_vehicle_models():
         (axle.track_width, vehicle.track_width),
         (axle.unsprung_mass, vehicle.unsprung_mass),
         (corner.unsprung_mass, vehicle.unsprung_mass),
+        (axle.wheel_centre_height, vehicle.wheel_centre_height),
+        (vehicle.wheel_centre_height, DEFENDER_110_DATA.wheel_centre_height),
         (axle.tyre_stiffness, vehicle.tyre_stiffness),
         (corner.tyre_stiffness, vehicle.tyre_stiffness),
         (axle.tyre_damping, vehicle.tyre_damping),
