@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
-from hpsjax.vehicle import GRAVITY
+from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
 
 #: g for quoting accelerations in g, m/s^2: the one value of g in hpsjax (`hpsjax.vehicle.GRAVITY`, 9.81 m/s^2, the
 #: value of the sources; standard gravity 9.80665 m/s^2 differs by 0.03 %).
@@ -35,7 +35,7 @@ STANDARD_GRAVITY = GRAVITY
 
 #: Overall width of a Land Rover Defender 110 (1983–2016, body without mirrors): 1790 mm as quoted in
 #: Land Rover's Defender 110 technical specifications, m.
-DEFENDER_110_WIDTH = 1.79  # m
+DEFENDER_110_WIDTH = DEFENDER_110_DATA.body_width  # m, 1.79
 
 #: Default test speed: 45 km/h = 12.5 m/s. With the default Defender width and lateral offset the
 #: centre-line path then peaks at 0.645 g (6.33 m/s^2, in the second transition, section 4): a severe lane
@@ -452,9 +452,12 @@ class SteadyStateCircle:
         a_ref(t) = V_0²/R + ȧ t,   V(t) = sqrt(V_0² + R ȧ t),
         s(t) = 2/(3 R ȧ) ((V_0² + R ȧ t)^{3/2} − V_0³),   ψ_ref(t) = ±s(t)/R,   r_ref(t) = ±V(t)/R.
 
-    ISO 4138 asks for data at lateral-acceleration increments of at most 0.5 m/s²; a continuous rise of
-    `lateral_acceleration_rate` (default 0.1 m/s² per s, an assumption) keeps the vehicle quasi-steady.
-    The radius is the user's choice (default 40 m, an assumption).
+    ISO 4138 asks for data at lateral-acceleration increments of at most 0.5 m/s²; the rate
+    `lateral_acceleration_rate` (default 0.1 m/s² per s) and the radius (default 40 m) are assumptions to set per
+    test. How slow is quasi-steady depends on the vehicle: on the full vehicle the understeer gradient came out
+    4.4 % below the linear closed form at 0.01 m/s³ and 0.3 % at 0.002 m/s³ (docs/models/full-vehicle.md).
+    The circle is also the full vehicle's speed history: `speed(t)`, a pytree (radius, speeds and rate are
+    differentiable leaves, the turn direction static).
 
     Attributes:
         radius: R, m.
@@ -484,8 +487,10 @@ class SteadyStateCircle:
         return CircularPath(self.radius, self.turn)
 
     def speed(self, t: jax.Array) -> jax.Array:
-        """V(t) in m/s."""
-        t = jnp.clip(jnp.asarray(t, dtype=float), 0.0, None)
+        """V(t) in m/s (V_0 before t = 0). A speed history for the full vehicle (`hpsjax.full_vehicle.
+        road_excitation(..., speed=circle)`): its rate at t = 0 is the rising one."""
+        t = jnp.asarray(t, dtype=float)
+        t = jnp.where(t >= 0.0, t, 0.0)
         return jnp.sqrt(self.initial_speed**2 + self.radius * self.lateral_acceleration_rate * t)
 
     def reference_lateral_acceleration(self, t: jax.Array) -> jax.Array:
@@ -505,6 +510,50 @@ class SteadyStateCircle:
     def reference_yaw_rate(self, t: jax.Array) -> jax.Array:
         """r_ref(t) = ±V(t)/R in rad/s."""
         return self.turn * self.speed(t) / self.radius
+
+
+# a pytree (the floats differentiable, the turn direction static), so that it can be the full vehicle's speed history
+jax.tree_util.register_dataclass(
+    SteadyStateCircle,
+    data_fields=["radius", "initial_speed", "lateral_acceleration_rate", "duration"],
+    meta_fields=["turn"],
+)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class SpeedHistory:
+    """A prescribed forward speed U(t), piecewise linear through the knots (time[i], speed[i]) and constant
+    outside them: the full vehicle's speed history (`hpsjax.full_vehicle.road_excitation(..., speed=history)`).
+    Both arrays are differentiable.
+
+    Attributes:
+        times: knot times, s, strictly increasing, shape (K,) (K >= 2).
+        speeds: the speeds there, m/s (> 0), shape (K,).
+    """
+
+    times: jax.Array  # s
+    speeds: jax.Array  # m/s
+
+    def __post_init__(self):
+        if is_concrete((self.times, self.speeds)):
+            time = np.asarray(self.times, dtype=float)
+            speed = np.asarray(self.speeds, dtype=float)
+            if time.ndim != 1 or time.shape != speed.shape or time.size < 2:
+                raise ValueError(
+                    f"SpeedHistory: times and speeds must be 1-D of the same length >= 2, got shapes {time.shape} "
+                    f"and {speed.shape}"
+                )
+            if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0.0):
+                raise ValueError(f"SpeedHistory: times = {time.tolist()!r} s must be finite and strictly increasing")
+            if not np.all(np.isfinite(speed)) or np.any(speed <= 0.0):
+                raise ValueError(
+                    f"SpeedHistory: speeds = {speed.tolist()!r} m/s is outside the allowed range (0, inf) m/s"
+                )
+
+    def speed(self, t: jax.Array) -> jax.Array:
+        """U(t) in m/s."""
+        return jnp.interp(jnp.asarray(t, dtype=float), jnp.asarray(self.times), jnp.asarray(self.speeds))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -839,6 +888,7 @@ __all__ = [
     "DoubleLaneChange",
     "Gate",
     "Path",
+    "SpeedHistory",
     "SteadyStateCircle",
     "SteeringInput",
     "course_result",

@@ -26,11 +26,15 @@ MASS, WHEELBASE, CG_FRONT = 2400.0, 2.794, 1.25
 def decoupled_vehicle(**changes):
     b = WHEELBASE - CG_FRONT
     # every test vehicle has the same pytree structure (pairs everywhere), so that compilations are shared
+    # every number given (not the preset's), so that the measured errors quoted in the docs do not move with it
     base = fv.FullVehicle(
         sprung_mass=MASS,
         wheelbase=WHEELBASE,
         cg_to_front_axle=CG_FRONT,
+        cg_height=0.95,
+        roll_inertia=1218.0,
         pitch_inertia=MASS * CG_FRONT * b,
+        yaw_inertia=5441.0,
         track_width=(1.486, 1.486),
         strut_spacing=(1.2, 1.3),
         roll_centre_height=(0.4, 0.5),
@@ -129,80 +133,96 @@ def test_decoupling_into_quarter_cars(gas):
 # ---------------------------------------------------------------------------------------------------------------
 # Steady cornering at small lateral acceleration
 
+#: Horizon of the steady-cornering runs: 8 s at 1 ms. On the soft 32 mm isothermal strut the slowest mode of this
+#: vehicle (roll with lateral velocity, eigenvalue -1.83 +- 1.04j 1/s, tau 0.55 s) still holds 0.2 % of the
+#: yaw rate's step after 4 s, and the understeer gradient, the small difference delta - L r/U (8 % of delta),
+#: magnifies it about 12 times: 2.8 % above the bicycle model at 4 s, 0.1 % at 5 s, -0.12 % from 6 s on.
+STEADY_STEPS = 8000
 
-def test_steady_state_roll_gradient_against_closed_form():
-    """Constant small steer at constant speed: the roll angle per lateral acceleration against
-    dphi/da_y = [m_s h' + sum_j K_s,j h_rc,j m_j/(K_s,j + K_t,j)] / (K_eff - m_s g h'),
+
+def steady_values(history, *names):
+    """The mean over the last 0.3 s of each named output, after checking that it has settled: the mean over the
+    0.3 s one second earlier agrees to 1e-4 of the output's magnitude (a transient left over fails here, not as
+    a gap to the closed form)."""
+    values = []
+    for name in names:
+        signal = np.asarray(history[name])
+        last = np.mean(signal[..., -300:], axis=-1)
+        earlier = np.mean(signal[..., -1300:-1000], axis=-1)
+        scale = np.max(np.abs(last))
+        assert np.all(np.abs(last - earlier) <= 1e-4 * scale), (name, last, earlier)
+        values.append(last if last.ndim else float(last))
+    return values
+
+
+def roll_gradient_closed_form(vehicle, strut, setup):
+    """dphi/da_y = [m_s h' + sum_j K_s,j h_rc,j m_j/(K_s,j + K_t,j)] / (K_eff - m_s g h'),
     K_eff = sum_j K_s,j K_t,j/(K_s,j + K_t,j), with K_s = k_s s^2/2 (strut roll stiffness, k_s = p_s A^2/V_s for
-    the isothermal gas), K_t = k_t t^2/2, m_j = m_s b/L, m_s a/L the axles' sprung shares."""
-    vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
-    strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0))
-    speed, steer = 15.0, 0.004
-    n = 4000
-    ex = fv.road_excitation(vehicle, DT, n, speed, steering=lambda t: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2))))
-    tr = sim.simulate(vehicle, strut, ex, DT, outputs=("body_position", "lateral_acceleration", "yaw_rate"))
-    tail = slice(-300, None)
-    roll = float(np.mean(tr.history["body_position"][1][tail]))
-    ay = float(np.mean(tr.history["lateral_acceleration"][tail]))
-    assert 0.2 < ay < 1.0
-    setup = tr.setup
+    the isothermal gas), K_t = k_t t^2/2, m_j = m_s b/L, m_s a/L the axles' sprung shares, rad/(m/s^2)."""
     p_s = np.asarray(setup.charge.static_pressure)
     volume = np.asarray(jnp.sum(setup.charge.static_volumes, axis=-1))
     k_s = p_s * strut.piston_area**2 / volume
     s, t = np.asarray(vehicle.strut_spacing), np.asarray(vehicle.track_width)
     k_strut = k_s[[0, 2]] * s**2 / 2
-    k_tyre = np.array([420e3, 380e3]) * t**2 / 2
+    k_tyre = np.asarray(vehicle.tyre_stiffness) * t**2 / 2
     a, b = CG_FRONT, WHEELBASE - CG_FRONT
     h_rc = np.asarray(vehicle.roll_centre_height)
     h_axis = vehicle.cg_height - (b * h_rc[0] + a * h_rc[1]) / WHEELBASE
     shares = MASS * np.array([b, a]) / WHEELBASE
     k_eff = np.sum(k_strut * k_tyre / (k_strut + k_tyre))
-    gradient = (MASS * h_axis + np.sum(k_strut * h_rc * shares / (k_strut + k_tyre))) / (
-        k_eff - MASS * GRAVITY * h_axis
-    )
-    print(f"roll gradient {roll / ay:.6g} rad/(m/s^2), closed form {gradient:.6g}: {roll / ay / gradient - 1:.2e}")
-    assert abs(roll / ay / gradient - 1.0) < 0.02, (roll / ay, gradient)
+    return (MASS * h_axis + np.sum(k_strut * h_rc * shares / (k_strut + k_tyre))) / (k_eff - MASS * GRAVITY * h_axis)
 
 
 @pytest.mark.parametrize(
     "piston_area",
     [
-        1.9635e-3,  # the 50 mm strut the check was written with (3.1 MPa static): 0.16 % measured
-        pytest.param(
-            None,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="open (issue 14): with the 32 mm default strut (7.4 MPa, softer in roll) the measured "
-                "understeer gradient is 2.8 % above the linear bicycle model; not yet explained",
-            ),
-        ),
+        1.9635e-3,  # a 50 mm strut (3.4 MPa static front): understeer -0.02 %, roll -4e-7 measured
+        None,  # the 32 mm default (8.2 MPa static front, 2.4 times softer in roll): -0.12 %, -1e-4 measured
     ],
 )
-def test_steady_state_understeer_gradient_against_bicycle_model(piston_area):
-    """Two small constant steers at 15 m/s: K = d(delta - L r/U)/d a_y against the linear bicycle model
-    K = m_f/C_f - m_r/C_r, with the axles' masses m_f = m_s b/L + 2 m_u,f (m_r alike) and C the Magic Formula's
-    cornering stiffness at the static wheel loads (two tyres per axle)."""
+def test_steady_state_cornering_against_bicycle_model_and_roll_closed_form(piston_area):
+    """Two small constant steers at 15 m/s, run to steady state (`STEADY_STEPS`).
+
+    Understeer gradient K = d(delta - L r/U)/d a_y against the linear bicycle model K = m_f/C_f - m_r/C_r, with
+    the axles' masses m_f = m_s b/L + 2 m_u,f (m_r alike) and C the Magic Formula's cornering stiffness at the
+    static wheel loads (two tyres per axle); each axle's slip angle per lateral acceleration against m_f/C_f and
+    m_r/C_r as well (K is their small difference). What is left (-0.12 % in K, +0.41 % and +0.45 % in the axles'
+    slip on the 32 mm strut) is the load transfer's effect on the Magic Formula's cornering stiffness,
+    C(F_z + dF) + C(F_z - dF) < 2 C(F_z), which the linear model omits: second order in a_y, about -0.2 % of the
+    axle's stiffness at 0.3 m/s^2 here.
+
+    Roll gradient against `roll_gradient_closed_form`, the linear (a_y -> 0) limit: phi/a_y = g (1 + c a_y^2)
+    from the two runs extrapolated to a_y = 0 (Richardson). The cubic term is the gas springs' own: at 0.06 rad
+    (the 32 mm strut at 0.3 m/s^2) the struts travel +-37 mm, A x/V = 7 %, and the pair's roll stiffness is
+    (A x/V)^2 = 0.55 % softer than the linear one (the body rises to keep the sum of the forces), which this
+    vehicle's roll stiffness margin (K_eff/(K_eff - m_s g h') = 2.7) turns into +1.4 % in phi/a_y at that a_y."""
     vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
     strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0))
     if piston_area is not None:
         strut = strut.replace(piston_area=piston_area)
-    speed, n = 15.0, 4000
+    speed = 15.0
     points = []
     for steer in (0.002, 0.004):
         ex = fv.road_excitation(
-            vehicle, DT, n, speed, steering=lambda t, steer=steer: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2)))
+            vehicle,
+            DT,
+            STEADY_STEPS,
+            speed,
+            steering=lambda t, steer=steer: steer * (1.0 - jnp.exp(-((t / 0.5) ** 2))),
         )
-        h = sim.simulate(
+        tr = sim.simulate(
             vehicle,
             strut,
             ex,
             DT,
-            outputs=("body_position", "lateral_acceleration", "yaw_rate"),
-        ).history
-        tail = slice(-300, None)
-        ay, r = float(np.mean(h["lateral_acceleration"][tail])), float(np.mean(h["yaw_rate"][tail]))
-        points.append((steer - WHEELBASE * r / speed, ay))
-    measured = (points[1][0] - points[0][0]) / (points[1][1] - points[0][1])
+            outputs=("body_position", "lateral_acceleration", "yaw_rate", "slip_angle"),
+        )
+        body, ay, r, slip = steady_values(tr.history, "body_position", "lateral_acceleration", "yaw_rate", "slip_angle")
+        points.append((steer - WHEELBASE * r / speed, ay, np.array([slip[:2].mean(), slip[2:].mean()]), body[1]))
+    assert 0.1 < points[0][1] < points[1][1] < 1.0
+    (d1, a1, s1, roll1), (d2, a2, s2, roll2) = points
+    measured = (d2 - d1) / (a2 - a1)
+    slip_gradient = (s2 - s1) / (a2 - a1)
     a, b = CG_FRONT, WHEELBASE - CG_FRONT
     m_u = np.array([90.0, 85.0])
     axle_mass = MASS * np.array([b, a]) / WHEELBASE + 2 * m_u
@@ -210,10 +230,74 @@ def test_steady_state_understeer_gradient_against_bicycle_model(piston_area):
     stiffness = 2 * np.asarray(vehicle.tyre.cornering_stiffness(jnp.asarray(wheel_load)))
     expected = axle_mass[0] / stiffness[0] - axle_mass[1] / stiffness[1]
     print(
-        f"understeer gradient {measured:.6g} rad/(m/s^2), bicycle model {expected:.6g}: {measured / expected - 1:.2e}"
+        f"understeer gradient {measured:.6g} rad/(m/s^2), bicycle model {expected:.6g}: {measured / expected - 1:.2e};"
+        f" axle slip gradients {slip_gradient / (axle_mass / stiffness) - 1}"
     )
     assert expected > 0.0
     assert abs(measured / expected - 1.0) < 0.02, (measured, expected)
+    np.testing.assert_allclose(slip_gradient, axle_mass / stiffness, rtol=0.02)
+
+    roll_gradient = (a2**2 * roll1 / a1 - a1**2 * roll2 / a2) / (a2**2 - a1**2)
+    closed_form = roll_gradient_closed_form(vehicle, strut, tr.setup)
+    print(
+        f"roll gradient {roll_gradient:.6g} rad/(m/s^2) (at a_y {a1:.3f}: {roll1 / a1:.6g}, at {a2:.3f}: "
+        f"{roll2 / a2:.6g}), closed form {closed_form:.6g}: {roll_gradient / closed_form - 1:.2e}"
+    )
+    assert abs(roll_gradient / closed_form - 1.0) < 0.02, (roll_gradient, closed_form)
+
+
+def test_iso4138_rising_speed_circle_against_bicycle_model():
+    """ISO 4138 method 1 on the full vehicle: the preview driver holds a 400 m circle while the speed rises so that
+    a_y = V^2/R grows by 0.002 m/s^2 per second (from 0.12 m/s^2, V 6.9 -> 11.0 m/s over 90 s), read over
+    a_y = 0.14-0.30 m/s^2 (after the 10 s entry).
+
+    - The understeer gradient d(delta - L r/V)/d a_y (the steady-state path radius V/r, `circle_metrics`) against
+      the bicycle model m_f/C_f - m_r/C_r (as in the constant-steer test): +0.31 % measured.
+    - The steer angle gradient d delta/d a_y against the quasi-steady bicycle model on the same samples,
+      delta = L/R + K a_y + L (m_r/C_r) a_y'/V (the side slip angle falls by (m_r/C_r) a_y' per second, so the
+      yaw rate is V/R - beta'): -1.97 % from K alone, -0.36 % with the side-slip term.
+    The run is slow on purpose: at a_y' = 0.01 m/s^3 (R = 400 m, a_y 0.21-0.36) the understeer gradient came out
+    4.4 % low (the lags of the lateral dynamics change with V), and at low speed (3-5 m/s) the driver's entry
+    transient on a 100 m circle takes 10 s to settle."""
+    from hpsjax.driver import PreviewDriver
+    from hpsjax.manoeuvre import SteadyStateCircle
+
+    vehicle = decoupled_vehicle(tyre_damping=(2000.0, 2000.0))
+    strut = Strut(gas=GasModel("ideal-isothermal"), damper_coefficients=(6000.0, 6000.0), piston_area=1.9635e-3)
+    rate = 0.002
+    circle = SteadyStateCircle(
+        radius=400.0, initial_speed=float(np.sqrt(0.12 * 400.0)), lateral_acceleration_rate=rate, duration=90.0
+    )
+    n = round(circle.duration / DT)
+    ex = fv.road_excitation(vehicle, DT, n, circle, driver=PreviewDriver(), path=circle.path)
+    tr = sim.simulate(
+        vehicle, strut, ex, DT, outputs=("lateral_acceleration", "yaw_rate", "steering_angle", "planar_position")
+    )
+    result = fv.circle_metrics(tr, circle, DT, start_time=10.0)
+    low, high = (float(v) for v in result["lateral_acceleration_span"])
+    assert low < 0.15 and high > 0.29
+    assert float(result["max_radius_deviation"]) < 0.01  # the driver holds the circle
+    a, b = CG_FRONT, WHEELBASE - CG_FRONT
+    m_u = np.array([90.0, 85.0])
+    axle_mass = MASS * np.array([b, a]) / WHEELBASE + 2 * m_u
+    wheel_load = MASS * GRAVITY * np.array([b, a]) / (2 * WHEELBASE) + m_u * GRAVITY
+    stiffness = 2 * np.asarray(vehicle.tyre.cornering_stiffness(jnp.asarray(wheel_load)))
+    gradient = axle_mass[0] / stiffness[0] - axle_mass[1] / stiffness[1]
+    understeer = float(result["understeer_gradient"])
+    steer = float(result["steer_angle_gradient"])
+    # the quasi-steady closed form of the steer angle on the samples used
+    time = DT * np.arange(n)
+    ay = np.asarray(tr.history["lateral_acceleration"])
+    used = (time >= 10.0) & (ay >= low) & (ay <= high)
+    quasi_steady = gradient * ay + WHEELBASE * axle_mass[1] / stiffness[1] * rate / np.asarray(circle.speed(time))
+    steer_expected = np.polyfit(ay[used], quasi_steady[used], 1)[0]
+    print(
+        f"ISO 4138: understeer gradient {understeer:.6g} rad/(m/s^2), bicycle model {gradient:.6g}: "
+        f"{understeer / gradient - 1:+.2e}; steer angle gradient {steer:.6g} against K {steer / gradient - 1:+.2e}, "
+        f"against the quasi-steady form {steer_expected:.6g}: {steer / steer_expected - 1:+.2e}"
+    )
+    assert abs(understeer / gradient - 1.0) < 0.02, (understeer, gradient)
+    assert abs(steer / steer_expected - 1.0) < 0.02, (steer, steer_expected)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -239,7 +323,7 @@ def energy_residual(vehicle, strut, ex, dt):
     return work - float(e1 - e0) - dissipated + integral("heat_to_gas"), dissipated, tr
 
 
-@pytest.mark.parametrize("case", ["bump-left", "steer"])
+@pytest.mark.parametrize("case", ["bump-left", "steer", "steer-rising-speed"])
 def test_energy_balance(case):
     vehicle = decoupled_vehicle(pitch_inertia=3000.0)
     strut = Strut(gas=GasModel("bwr-ee"))
@@ -261,8 +345,15 @@ def test_energy_balance(case):
             8.0,
         )
     else:  # a lane-change-like steer: sine of 0.05 rad over one second at 15 m/s
+        speed = 15.0
+        if case == "steer-rising-speed":  # the drive force's m U' U is in the work, 1/2 m U^2 in the energy
+            from hpsjax.manoeuvre import SteadyStateCircle
+
+            # a smooth speed history, 12 -> 15.6 m/s in 1 s (a piecewise-linear one's kinks in U' cost the
+            # trapezoid sums of the powers their order)
+            speed = SteadyStateCircle(radius=100.0, initial_speed=12.0, lateral_acceleration_rate=1.0, duration=1.0)
         ex = fv.road_excitation(
-            vehicle, DT, N_STEPS, 15.0, steering=lambda t: 0.05 * jnp.sin(2 * jnp.pi * t) * (t < 1.0)
+            vehicle, DT, N_STEPS, speed, steering=lambda t: 0.05 * jnp.sin(2 * jnp.pi * t) * (t < 1.0)
         )
     residual, dissipated, tr = energy_residual(vehicle, strut, ex, DT)
     assert float(np.min(np.asarray(tr.history["tyre_force"]))) > 0.0
@@ -270,6 +361,44 @@ def test_energy_balance(case):
     assert np.max(np.abs(np.asarray(tr.history["body_position"][1]))) > 1e-3  # the body rolls
     print(f"energy {case}: residual {residual:.3g} J of {dissipated:.4g} J dissipated")
     assert abs(residual) < 1e-4 * dissipated, (residual, dissipated)
+
+
+def test_one_set_of_defaults_for_the_three_vehicle_models():
+    """The full vehicle's preset, the roll plane's defaults (one axle) and the quarter car's (one corner) are one
+    vehicle, `hpsjax.vehicle.DEFENDER_110_DATA`: the same masses, heights, tyres and track, each axle's share of the
+    sprung mass and of the roll inertia, and the same strut at the same static pressure at every corner."""
+    from hpsjax.design import defender_roll_plane
+    from hpsjax.strut import charge
+    from hpsjax.vehicle import DEFENDER_110_DATA, RollPlane
+
+    vehicle, strut = fv.defender_110()
+    assert strut == Strut()
+    axle, corner = RollPlane(), QuarterCar()
+    assert defender_roll_plane() == axle
+    length, a = vehicle.wheelbase, vehicle.cg_to_front_axle
+    front_share = (length - a) / length
+    for value, expected in (
+        (vehicle.sprung_mass, DEFENDER_110_DATA.sprung_mass),
+        (axle.sprung_mass, vehicle.sprung_mass * front_share),
+        (corner.sprung_mass, vehicle.sprung_mass * front_share / 2),
+        (axle.roll_inertia, vehicle.roll_inertia * front_share),
+        (axle.cg_height_above_roll_axis, vehicle.cg_height - vehicle.roll_centre_height),
+        (axle.roll_centre_height, vehicle.roll_centre_height),
+        (axle.track_width, vehicle.track_width),
+        (axle.unsprung_mass, vehicle.unsprung_mass),
+        (corner.unsprung_mass, vehicle.unsprung_mass),
+        (axle.tyre_stiffness, vehicle.tyre_stiffness),
+        (corner.tyre_stiffness, vehicle.tyre_stiffness),
+        (axle.tyre_damping, vehicle.tyre_damping),
+        (corner.tyre_damping, vehicle.tyre_damping),
+        (vehicle.pitch_inertia / (vehicle.sprung_mass * a * (length - a)), 1.0),  # dynamic index
+    ):
+        assert value == pytest.approx(expected, rel=1e-3), (value, expected)
+    assert axle.strut_spacing is None and vehicle.strut_spacing is None  # struts at the track
+    setup = fv.make_setup(vehicle, strut)
+    quarter = charge(strut, corner.strut_load(corner.sprung_mass)[0], corner.strut_load(corner.sprung_mass)[0])
+    np.testing.assert_allclose(setup.charge.static_pressure, float(quarter.static_pressure), rtol=1e-12)
+    assert 6e6 < float(quarter.static_pressure) < 10e6  # the sources' range
 
 
 def test_driven_double_lane_change_and_its_energy_balance():
@@ -290,6 +419,35 @@ def test_driven_double_lane_change_and_its_energy_balance():
     assert float(result["peak_roll_on_course"]) > np.radians(2.0)
     assert float(np.max(np.abs(np.asarray(tr.history["lateral_acceleration"])))) > 4.0
     assert abs(residual) < 1e-4 * dissipated, (residual, dissipated)
+
+
+def test_obstacle_avoidance_clean_with_the_tuned_driver():
+    """ISO 3888-2 on the Defender preset in the handling setting (valve 3 closed) at 13.5 m/s (48.6 km/h, the
+    largest speed of the scan in experiments/obstacle_avoidance.py that it drives without a strike): the tuned
+    driver (`driver.obstacle_avoidance_driver`) strikes no cone and stays inside the lanes; the default driver
+    strikes one. Both in one vmapped run."""
+    from hpsjax.driver import PreviewDriver, obstacle_avoidance_driver
+    from hpsjax.manoeuvre import obstacle_avoidance_course
+
+    vehicle, strut = fv.defender_110()
+    strut = strut.replace(valve3_open=0.0)
+    course = obstacle_avoidance_course()
+    speed = 13.5
+    n = round((10.0 + course.course_length + 10.0) / speed / DT)
+    drivers = jax.tree_util.tree_map(lambda *x: jnp.array(x), obstacle_avoidance_driver(), PreviewDriver())
+
+    def one(driver):
+        ex = fv.road_excitation(vehicle, DT, n, speed, driver=driver, path=course.path, start=(-10.0, 0.0, 0.0))
+        tr = sim.simulate(vehicle, strut, ex, DT, outputs=("planar_position", "body_position"))
+        return fv.course_metrics(tr, course, vehicle_length=fv.DEFENDER_LENGTH)
+
+    result = jax.device_get(jax.jit(jax.vmap(one))(drivers))
+    print({k: np.asarray(v).tolist() for k, v in result.items()})
+    tuned, default = (int(c) for c in result["cone_strikes"])
+    assert tuned == 0 and float(result["max_lane_violation"][0]) == 0.0
+    assert float(result["max_path_deviation"][0]) < 0.75
+    assert float(result["peak_roll_on_course"][0]) > np.radians(3.0)  # a severe manoeuvre: the body rolls
+    assert default >= 1
 
 
 # ---------------------------------------------------------------------------------------------------------------
