@@ -54,6 +54,7 @@ SLOW = (
     "tests/test_control.py::test_vmap_over_switching_parameters_equals_a_loop",
     "tests/test_design.py::test_constraint_handling_keeps_the_design_feasible",
     "tests/test_design.py::test_effective_damping_ratio_falls_with_load_and_matches_the_closed_form",
+    "tests/test_design.py::test_full_stroke_constraint_at_the_gross_load",
     "tests/test_design.py::test_full_vehicle_design_script_quick",
     "tests/test_design.py::test_load_statistics_and_robust_gradient",
     "tests/test_design.py::test_metric_bound_constraint",
