@@ -30,10 +30,10 @@ from hpsjax import design, plot
 from hpsjax._progress import Progress
 
 
-#: the full vehicle's sprung mass from kerb to gross vehicle mass, kg: Defender 110 kerb about 2,050 kg and GVM about
-#: 3,050 kg (`hpsjax.design.LoadDistribution`), less the 370 kg unsprung (`hpsjax.defender_110`); the payload is
-#: taken at the sprung CG (an assumption: the axle shares and inertias stay those of the preset)
-FULL_VEHICLE_LOADS = design.LoadDistribution(empty=1680.0, gross=2680.0)
+#: the full vehicle's sprung mass from empty to gross: four times the corner share of `LoadDistribution()` (the
+#: quarter car's); the payload is taken at the sprung CG (an assumption: the axle shares and inertias stay those of
+#: the preset)
+FULL_VEHICLE_LOADS = design.LoadDistribution(empty=4 * 500.0, gross=4 * 760.0)
 
 
 def montecarlo(

@@ -5,9 +5,9 @@ ISO 3888-1 lane change, or (`--vehicle full`) the full vehicle (`hpsjax.defender
 corners) driven through the ISO 3888-1 cone course by the preview driver, with the cone constraint. Gradient
 optimisation (optax L-BFGS) checked against a brute-force grid over the same box (`hpsjax.design.run_study`).
 
-The full-stroke constraint holds at the heaviest load: on the roll plane the gross vehicle mass's axle share
-(`GROSS_AXLE_MASS`, the top of the Monte Carlo's load distribution), as well as the nominal load; the full
-vehicle's preset is charged at its gross vehicle mass already.
+The full-stroke constraint holds at the heaviest load as well as at the nominal one: the gross vehicle mass's share
+(the top of the Monte Carlo's load distribution, `LoadDistribution().gross` per corner): `GROSS_AXLE_MASS` on the
+roll plane, `GROSS_BODY_MASS` on the full vehicle.
 
     python optimise/handling.py [--quick] [--vehicle roll-plane|full] [--json OUT] [--plot DIR]
 """
@@ -25,6 +25,8 @@ from hpsjax.full_vehicle import CORNERS
 VEHICLES = ("roll-plane", "full")
 #: the roll plane's gross axle load: twice the corner share at the gross vehicle mass (`LoadDistribution().gross`)
 GROSS_AXLE_MASS = 2 * design.LoadDistribution().gross  # kg
+#: the full vehicle's gross sprung mass: four corners at the gross corner share
+GROSS_BODY_MASS = 4 * design.LoadDistribution().gross  # kg
 
 #: (dt s, L-BFGS steps, grid points per variable, designs per vmapped call, run-out after the course s) per
 #: vehicle, quick and full: the full vehicle's quick run fits in 6 minutes on 2 cores (docs/guide/design.md)
@@ -37,8 +39,8 @@ SETTINGS = {
 
 
 def full_vehicle():
-    """The full vehicle and strut of the design: `hpsjax.defender_110()` with ride-height levelling (the 4S4
-    vehicle is levelled), charged at the gross vehicle mass."""
+    """The full vehicle and strut of the design: `hpsjax.defender_110()` (600 kg per corner at the nominal load,
+    the quarter car's and the roll plane's corner) with ride-height levelling (the 4S4 vehicle is levelled)."""
     vehicle, strut = defender_110()
     return vehicle, strut.replace(levelling=True)
 
@@ -48,7 +50,8 @@ def study(quick: bool, vehicle: str = "roll-plane"):
     s = SETTINGS[vehicle, quick]
     if vehicle == "full":
         v, strut = full_vehicle()
-        hs = design.handling_study(vehicle=v, strut=strut, dt=s["dt"], run_out=s["run_out"])
+        constraints = design.Constraints(full_stroke_sprung_mass=GROSS_BODY_MASS)
+        hs = design.handling_study(vehicle=v, strut=strut, dt=s["dt"], run_out=s["run_out"], constraints=constraints)
     else:
         constraints = design.Constraints(full_stroke_sprung_mass=GROSS_AXLE_MASS)
         hs = design.handling_study(dt=s["dt"], constraints=constraints)
