@@ -58,6 +58,7 @@ SLOW = (
     "tests/test_design.py::test_full_stroke_constraint_at_the_gross_load",
     "tests/test_design.py::test_full_vehicle_design_script_quick",
     "tests/test_design.py::test_load_statistics_and_robust_gradient",
+    "tests/test_design.py::test_study_simulates_the_full_vehicle_and_checks_every_corner",
     "tests/test_design.py::test_metric_bound_constraint",
     "tests/test_design.py::test_objective_gradient_matches_central_differences_and_forward_equals_reverse",
     "tests/test_design.py::test_optimise_command_and_simulate_with_its_design",
