@@ -62,8 +62,8 @@ from hpsjax._progress import Progress
 from hpsjax.simulation import Trajectory, simulate
 
 METRICS = ("wk_rms_sprung_acceleration", "rms_roll_angle")
-#: The hand rule: the best of `START_GRID` on the training cases (quick run, 32 mm strut); it starts Adam unless
-#: the grid finds a better one.
+#: The base of `START_GRID`: its roll-rate and steering-rate gains and sharpness are every grid rule's (the grid
+#: sets the thresholds, the hold time and the steering gain; its best rule starts Adam).
 INITIAL_RULE = control.SwitchingRule(
     upper_threshold=1.5,
     lower_threshold=0.75,
