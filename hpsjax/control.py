@@ -690,20 +690,20 @@ CONTROLLERS = {
 # The ride-and-handling scenario
 
 #: Default 4S4 design of the scenario (SI). Accumulator 1 and damper 1: the handling optimum of the 4S4 design
-#: study on the current defaults (docs/guide/design.md, `optimise/design_4s4.py --quick`: the 32 mm strut at
-#: 7.42 MPa static, V1 = 0.1294 L where the full-stroke constraint binds, c1 = 14.99 kN s/m at the box's upper
-#: bound). Damper 2: the ride study's 1.0 kN s/m (its lower bound). Accumulator 2: NOT the ride study's 2.0 L,
-#: which leaves the roll plane's ride setting statically unstable in roll (`ride_roll_stability` 0.39: the 32 mm
-#: strut carries its load at 7.4 MPa, so its gas spring A^2 dP/dV is 2.5 times softer per litre than the earlier
-#: 50 mm strut's at 3.1 MPa, and the quarter-car ride study cannot see roll); 0.30 L, which puts the ride
-#: setting's body frequency at 0.83 Hz (the low end of the design layer's usual 0.8-2.5 Hz) and its slow
-#: (isothermal) roll stiffness at 1.85 times the gravity moment m g h'. `design_variables` reads the four numbers
+#: study on the current defaults (docs/guide/design.md, the full run of `optimise/design_4s4.py`: the 32 mm strut
+#: at 7.42 MPa static, V1 = 0.1828 L where the full-stroke constraint binds at the gross load, c1 = 15.00 kN s/m at
+#: the box's upper bound). Damper 2: the ride study's 424 N s/m. Accumulator 2: NOT the ride study's 1.137 L,
+#: which leaves the roll plane's ride setting statically unstable in roll (`ride_roll_stability` about 0.6: the
+#: 32 mm strut carries its load at 7.4 MPa, so its gas spring A^2 dP/dV is 2.5 times softer per litre than the
+#: earlier 50 mm strut's at 3.1 MPa, and the quarter-car ride study cannot see roll); 0.25 L, which keeps the ride
+#: setting's connected gas at 0.43 L: body frequency 0.83 Hz (the low end of the design layer's usual 0.8-2.5 Hz),
+#: slow (isothermal) roll stiffness 1.84 times the gravity moment m g h'. `design_variables` reads the four numbers
 #: from a design JSON; `--design` in experiments/semi_active.py uses it.
 DEFAULT_DESIGN = {
-    "accumulator_1_volume": 0.1294e-3,  # m^3
-    "damper_1_coefficient": 14990.0,  # N s/m
-    "accumulator_2_volume": 0.30e-3,  # m^3
-    "damper_2_coefficient": 1000.0,  # N s/m
+    "accumulator_1_volume": 0.1828e-3,  # m^3
+    "damper_1_coefficient": 15000.0,  # N s/m
+    "accumulator_2_volume": 0.25e-3,  # m^3
+    "damper_2_coefficient": 424.0,  # N s/m
 }
 
 

@@ -430,12 +430,12 @@ def test_optimise_switching_descends_and_keeps_the_best_hard_iterate():
 
 def test_design_variables_from_the_design_json_and_the_default_design():
     data = {
-        "handling": {"accumulator_1_volume_m3": 1.294e-4, "damper_1_coefficient_N_s_per_m": 14990.0},
-        "ride": {"accumulator_2_volume_m3": 3e-4, "damper_2_coefficient_N_s_per_m": 1000.0},
+        "handling": {"accumulator_1_volume_m3": 1.828e-4, "damper_1_coefficient_N_s_per_m": 15000.0},
+        "ride": {"accumulator_2_volume_m3": 2.5e-4, "damper_2_coefficient_N_s_per_m": 424.0},
     }
     assert C.design_variables(data) == C.DEFAULT_DESIGN
     with pytest.raises(ValueError, match="damper_2_coefficient_N_s_per_m"):
-        C.design_variables({"handling": data["handling"], "ride": {"accumulator_2_volume_m3": 3e-4}})
+        C.design_variables({"handling": data["handling"], "ride": {"accumulator_2_volume_m3": 2.5e-4}})
     strut = C.design_strut(C.DEFAULT_DESIGN)
     assert strut.levelling and not C.design_strut(C.DEFAULT_DESIGN, levelling=False).levelling
 
@@ -472,7 +472,8 @@ def test_full_vehicle_strut_positions_and_the_measured_steering_channel():
 
     vehicle, _ = defender_110()
     y = np.asarray(C.lateral_positions(vehicle))
-    spacing = np.broadcast_to(np.asarray(vehicle.strut_spacing, dtype=float), (2,))
+    spacing = vehicle.track_width if vehicle.strut_spacing is None else vehicle.strut_spacing  # None: at the track
+    spacing = np.broadcast_to(np.asarray(spacing, dtype=float), (2,))
     np.testing.assert_allclose(y, 0.5 * spacing[[0, 0, 1, 1]] * np.array([1, -1, 1, -1]), rtol=1e-12)
     # the channel from a measured road-wheel angle: a_delta = G delta, its rate the backward difference
     gain, dt = 55.9, 1e-3
