@@ -62,6 +62,7 @@ SLOW = (
     "tests/test_design.py::test_metric_bound_constraint",
     "tests/test_design.py::test_objective_gradient_matches_central_differences_and_forward_equals_reverse",
     "tests/test_design.py::test_optimise_command_and_simulate_with_its_design",
+    "tests/test_design.py::test_optimise_command_on_the_full_vehicle_and_simulate_with_its_design",
     "tests/test_design.py::test_optimiser_recovers_a_known_optimum",
     "tests/test_design.py::test_preset_objective_is_the_simulators_metric",
     "tests/test_design.py::test_reduced_design_run_beats_grid",

@@ -445,6 +445,30 @@ def test_optimise_command_and_simulate_with_its_design(tmp_path, capsys):
     assert abs(metrics["wk_rms_sprung_acceleration"] / result["metric"] - 1) < 1e-9
 
 
+def test_optimise_command_on_the_full_vehicle_and_simulate_with_its_design(tmp_path):
+    """`hpsjax optimise` on a full-vehicle TOML (configs/design_full_vehicle.toml, two steps): a full-vehicle
+    objective with its unit, warnings per axle, and the optimised strut run by `hpsjax simulate --design` gives the
+    optimum's metric."""
+    import json
+    from pathlib import Path
+
+    from hpsjax.cli import main
+
+    text = (Path(__file__).resolve().parents[1] / "configs" / "design_full_vehicle.toml").read_text()
+    config = tmp_path / "full.toml"
+    config.write_text(text.replace("steps = 4", "steps = 2").replace("loads = 3", "loads = 2"))
+    out = tmp_path / "design.json"
+    assert main(["optimise", str(config), "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["objective_name"] == "wk_rms_seat_acceleration"
+    assert result["units"]["wk_rms_seat_acceleration"] == "m/s^2" and result["units"]["rms_pitch_angle"] == "rad"
+    assert result["strut"]["levelling"] is True
+    sim = tmp_path / "sim.json"
+    assert main(["simulate", str(config), "--design", str(out), "--json", str(sim)]) == 0
+    metrics = json.loads(sim.read_text())["metrics"]
+    assert abs(metrics["wk_rms_seat_acceleration"] / result["metric"] - 1) < 1e-9
+
+
 @pytest.mark.parametrize(
     "table, message",
     [

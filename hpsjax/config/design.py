@@ -56,6 +56,7 @@ def load_design(path: str | os.PathLike[str]) -> DesignRun:
             constraints=constraints,
             name=Path(path).stem,
             gradient=values["gradient"],
+            course=spec.course,  # the driven full vehicle's cones (None for the other models and for roads)
         )
         loads = None
         if values["loads"] > 0:

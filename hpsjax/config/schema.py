@@ -24,6 +24,7 @@ from typing import Any
 
 from hpsjax import road as road_module
 from hpsjax.config.errors import ConfigError, literal, quote_key
+from hpsjax.full_vehicle import METRIC_UNITS as FULL_VEHICLE_METRIC_UNITS
 from hpsjax.full_vehicle import FullVehicle
 from hpsjax.gas import GAS_MODELS, GasModel
 from hpsjax.design.study import GRADIENT_MODES
@@ -854,8 +855,10 @@ SECTIONS: dict[str, tuple[Option, ...]] = {
             "choice",
             "-",
             "wk_rms_sprung_acceleration",
-            "the metric to minimise (a `summary_metrics` name; the roll metrics need the roll plane)",
-            choices=tuple(METRIC_UNITS),
+            "the metric to minimise (a `summary_metrics` name; the roll metrics need the roll plane or the full "
+            "vehicle, the full vehicle's own metrics (seat, pitch, yaw) the full vehicle, the course metrics "
+            "(`rms_roll_on_course`, `cone_strikes`, ...) its `[manoeuvre]`)",
+            choices=tuple(METRIC_UNITS | FULL_VEHICLE_METRIC_UNITS),
         ),
         Option("steps", "integer", "-", 25, "most L-BFGS iterations", lower=1, upper=10_000, lower_inclusive=True),
         Option(

@@ -22,6 +22,7 @@ import numpy as np
 
 from hpsjax.design.loads import static_response
 from hpsjax.design.study import Study, full_stroke_pressure, strut_states
+from hpsjax.full_vehicle import CORNERS, FullVehicle
 from hpsjax.strut import equivalent_damping
 
 USUAL_DAMPING_RATIO = (0.15, 0.6)
@@ -35,6 +36,8 @@ def _wheels(vehicle) -> list[str]:
     names = getattr(vehicle, "wheel_names", None)
     if names is not None:
         return list(names)
+    if isinstance(vehicle, FullVehicle):
+        return [f"the {corner}" for corner in CORNERS]
     return {1: ["the"], 2: ["the left", "the right"]}.get(
         vehicle.n_struts, [f"wheel {i + 1}'s" for i in range(vehicle.n_struts)]
     )

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hpsjax.simulation import METRIC_UNITS
 from hpsjax.strut import Strut
 
 _PAIRS = ("accumulator_volumes", "damper_coefficients", "bypass_coefficients", "bypass_valves_open")
@@ -113,7 +112,7 @@ def result_json(result, *, loads: dict | None = None) -> dict:
         "metric": aux["metric"],
         "feasible": bool(aux["feasible"]),
         "metrics": aux["metrics"],
-        "units": {k: METRIC_UNITS[k] for k in aux["metrics"]},
+        "units": {k: study.metric_units[k] for k in aux["metrics"]},
         "constraint_values": aux["constraint_values"],
         "static_state": study.static_state(result.design),
         "gradient_mode": result.gradient,
