@@ -187,7 +187,9 @@ def test_reduced_design_run_beats_grid():
         "piston_area_m2",
         "stroke_to_bump_m",
         "full_stroke_pressure_Pa",
+        "strut",  # the index of the strut whose full-stroke pressure binds first (0 on a quarter car)
     }
+    assert summary["static_state"]["strut"] == 0
 
 
 def test_preset_objective_is_the_simulators_metric():
