@@ -118,6 +118,15 @@ def write_together(writers: Mapping[str | os.PathLike[str], Callable[[Path], Non
             _discard(path)
 
 
+def existing_folder(target: Path) -> Path:
+    """The nearest existing ancestor of `target`'s folder (the folders below it are created when `target` is
+    written)."""
+    folder = Path(target).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    return folder
+
+
 def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], None]) -> Path:
     """Write one file atomically: `write(temporary)` writes it, then it is renamed to `path` (folders made)."""
     write_together({path: write})
@@ -129,4 +138,4 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     return atomic_write(path, lambda temporary: temporary.write_text(text, encoding="utf-8"))
 
 
-__all__ = ["atomic_write", "atomic_write_text", "remove_temporaries", "write_together"]
+__all__ = ["atomic_write", "atomic_write_text", "existing_folder", "remove_temporaries", "write_together"]

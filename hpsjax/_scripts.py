@@ -11,7 +11,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from hpsjax._files import atomic_write
+from hpsjax._files import atomic_write, existing_folder
 
 
 class ScriptError(Exception):
@@ -58,11 +58,12 @@ def positive_float(text: str) -> float:
 def check_outputs(args: argparse.Namespace) -> None:
     """Fail early (before the computation) when the output locations cannot be written."""
     if args.json is not None:
-        parent = args.json.resolve().parent
-        if not parent.is_dir():
-            raise ScriptError(f"--json {args.json}: directory {parent} does not exist")
         if args.json.is_dir():
             raise ScriptError(f"--json {args.json}: is a directory, expected a file name")
+        # missing folders are created when the file is written (after the run), so a failed run leaves none
+        folder = existing_folder(args.json.resolve())
+        if not folder.is_dir():
+            raise ScriptError(f"--json {args.json}: {folder} is not a directory")
     if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
         raise ScriptError(f"--plot {args.plot}: exists and is not a directory")
     if args.plot is not None:

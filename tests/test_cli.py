@@ -549,3 +549,20 @@ def test_envelope_warnings_name_the_gas_range_and_the_small_angle_limit():
     assert "rolled to 17.2 degrees (0.3 rad)" in rolled[0] and "pitched to 14.9 degrees" in rolled[1]
     hot = envelope_warnings(inside | {"peak_gas_pressure": 90e6}, trajectory)
     assert len(hot) == 1 and "90 MPa, above the 80 MPa" in hot[0]
+
+
+def test_script_outputs_in_missing_folders_are_accepted_and_created_only_when_written(tmp_path):
+    """The quick start's `--json results/design_4s4.json` on a fresh clone: a missing folder is no error, nothing
+    is created before the run, and writing creates it; a file where a folder should be is refused."""
+    import argparse
+
+    from hpsjax._scripts import ScriptError, check_outputs, write_json
+
+    target = tmp_path / "results" / "deeper" / "out.json"
+    check_outputs(argparse.Namespace(json=target, plot=None))
+    assert not (tmp_path / "results").exists()
+    write_json(target, {"a": 1})
+    assert json.loads(target.read_text()) == {"a": 1}
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ScriptError, match="is not a directory"):
+        check_outputs(argparse.Namespace(json=tmp_path / "file" / "out.json", plot=None))

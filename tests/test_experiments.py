@@ -171,7 +171,8 @@ def test_command_line_errors(tmp_path, capsys):
     assert result.stderr.strip().splitlines() == [expected]
     import _common
 
-    for args in (["--points", "2"], ["--json", str(tmp_path / "missing" / "x.json")]):
+    (tmp_path / "a_file").write_text("")  # a missing folder is created when written; a file in its place is refused
+    for args in (["--points", "2"], ["--json", str(tmp_path / "a_file" / "x.json")]):
         assert _common.run(thermal_damping.main, args) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
     with pytest.raises(SystemExit) as exit_info:

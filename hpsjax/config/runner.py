@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import hpsjax
-from hpsjax._files import write_together
+from hpsjax._files import existing_folder, write_together
 from hpsjax.config.errors import ConfigError, SimulationError, cut
 from hpsjax.config.load import Run, load_config
 from hpsjax import full_vehicle
@@ -162,7 +162,7 @@ def output_target(option: str, path: str | os.PathLike[str]) -> Path:
         raise ConfigError(f"{where}: a file name cannot contain a NUL character")
     target = Path(text)
     try:
-        max_name = os.pathconf(_existing_folder(target), "PC_NAME_MAX")
+        max_name = os.pathconf(existing_folder(target), "PC_NAME_MAX")
     except (OSError, ValueError):
         max_name = 255
     too_long = next((part for part in target.parts if len(os.fsencode(part)) > max_name), None)
@@ -170,18 +170,10 @@ def output_target(option: str, path: str | os.PathLike[str]) -> Path:
         raise ConfigError(f"{where}: a file or folder name is longer than the system's {max_name} bytes")
     if target.is_dir():
         raise ConfigError(f"{where}: is a directory")
-    folder = _existing_folder(target)
+    folder = existing_folder(target)
     if not folder.is_dir():
         raise ConfigError(f"{where}: {cut(repr(str(folder)))} is not a folder")
     return target
-
-
-def _existing_folder(target: Path) -> Path:
-    """The nearest existing ancestor of `target`'s folder."""
-    folder = target.parent
-    while not folder.exists() and folder != folder.parent:
-        folder = folder.parent
-    return folder
 
 
 def same_file(a: Path, b: Path) -> bool:
