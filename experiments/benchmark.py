@@ -61,6 +61,7 @@ import numpy as np  # noqa: E402
 from jax.sharding import NamedSharding, PartitionSpec  # noqa: E402
 
 import naive_jax  # noqa: E402
+from hpsjax import gas as gas_module  # noqa: E402
 from hpsjax import metrics  # noqa: E402
 from hpsjax.gas import DEFAULT_BWR, MOLAR_MASS, UNIVERSAL_GAS_CONSTANT, GasModel  # noqa: E402
 from hpsjax.integrate import rk4_step  # noqa: E402
@@ -370,17 +371,7 @@ def nominal_clock_hz() -> float:
 # ---------------------------------------------------------------------------------------------------------------
 # The SciPy baseline: the same model as a plain NumPy right-hand side
 
-_CP0 = (
-    -735.210401157252,
-    34.2239980411978,
-    -0.557648284567620,
-    3.50404228308756,
-    -1.73390185081005e-5,
-    1.74650849766463e-8,
-    -3.56892033544348e-12,
-    1.00538722808834,
-    3353.4061,
-)  # Jacobsen & Stewart (1973)
+_CP0 = gas_module._CP0  # Jacobsen & Stewart (1973): the library's coefficients, not a copy of them
 
 
 def _np_pressure(T, v):

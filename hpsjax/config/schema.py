@@ -114,6 +114,22 @@ def _parameter_default(function: Callable[..., Any], name: str) -> Any:
     return REQUIRED if default is inspect.Parameter.empty else default
 
 
+def _speed_kmh(models: tuple[str, ...] = ()) -> Option:
+    """The engineering input `speed_kmh`, declared once for the tables that take a speed."""
+    return Option(
+        "speed_kmh",
+        "number",
+        "km/h",
+        None,
+        "the forward speed in km/h instead of `speed` (m/s = km/h / 3.6)",
+        lower=0.0,
+        upper=540.0,
+        models=models,
+        converts_to="speed",
+        default_text="-",
+    )
+
+
 _ROLL = ("roll-plane",)
 _FULL = ("full-vehicle",)
 _ONE_AXLE = ("quarter-car", "roll-plane")
@@ -480,18 +496,7 @@ SECTIONS: dict[str, tuple[Option, ...]] = {
             models=_FULL,
             default_text="`[road] speed` or `[manoeuvre] speed`",
         ),
-        Option(
-            "speed_kmh",
-            "number",
-            "km/h",
-            None,
-            "the forward speed in km/h instead of `speed` (m/s = km/h / 3.6)",
-            lower=0.0,
-            upper=540.0,
-            models=_FULL,
-            converts_to="speed",
-            default_text="-",
-        ),
+        _speed_kmh(models=_FULL),
     ),
     "strut": (
         Option(
@@ -738,17 +743,7 @@ SECTIONS: dict[str, tuple[Option, ...]] = {
             upper=150.0,
             default_text='`[manoeuvre] speed` if given; required unless `kind = "flat"` (or `speed_kmh`)',
         ),
-        Option(
-            "speed_kmh",
-            "number",
-            "km/h",
-            None,
-            "the forward speed in km/h instead of `speed` (m/s = km/h / 3.6)",
-            lower=0.0,
-            upper=540.0,
-            converts_to="speed",
-            default_text="-",
-        ),
+        _speed_kmh(),
         Option(
             "duration",
             "number",
