@@ -65,10 +65,14 @@ from hpsjax import gas as gas_module  # noqa: E402
 from hpsjax import metrics  # noqa: E402
 from hpsjax.gas import DEFAULT_BWR, MOLAR_MASS, UNIVERSAL_GAS_CONSTANT, GasModel  # noqa: E402
 from hpsjax.integrate import rk4_step  # noqa: E402
-from hpsjax.parallel import BATCH_AXIS, batch_mesh  # noqa: E402
+from hpsjax.parallel import BATCH_AXIS, batch_map, batch_mesh  # noqa: E402
 from hpsjax.simulation import Excitation, derivatives, initial_state, make_setup, simulate  # noqa: E402
 from hpsjax.strut import Strut  # noqa: E402
 from hpsjax.vehicle import GRAVITY, QuarterCar  # noqa: E402
+
+
+def _axes(in_axes, args):
+    return (in_axes,) * len(args) if in_axes in (0, None) else tuple(in_axes)
 
 
 def sharded(masses):
@@ -129,11 +133,13 @@ class BenchmarkCase:
     """The case of `benchmark_case` in hpsjax: road input, time step and strut; `sprung_masses(n)` draws the loads.
 
     checkpoint: the reverse-mode schedule of `simulate(..., checkpoint=...)` (False, True, "steps" or an int).
+    devices: how many devices the batch is split over (`batch_map`); None: all (`sharded` places the batch).
     """
 
     steps: int = bc.STEPS
     dt: float = bc.DT
     checkpoint: bool | str | int = False
+    devices: int | None = None
 
     def __post_init__(self):
         self.road = bc.road(self.steps, self.dt)
@@ -164,8 +170,21 @@ class BenchmarkCase:
         )
         return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], self.dt)
 
+    def batch_map(self, fn, in_axes=0):
+        """`fn` of one load mapped over a batch on this case's devices (`hpsjax.parallel.batch_map`: each device
+        maps its own block; every implementation is batched this way, so all run the same per-device program
+        shape). A batch that does not divide among the devices runs on one (as `sharded` places it)."""
+        mesh = batch_mesh(jax.devices()[: self.devices])
+        single = batch_mesh(jax.devices()[:1])
+
+        def run(*args):
+            n = jax.tree_util.tree_leaves([a for a, axis in zip(args, _axes(in_axes, args)) if axis == 0])[0].shape[0]
+            return batch_map(fn, mesh if n % mesh.size == 0 else single, in_axes)(*args)
+
+        return run
+
     def batch_objective(self, design, sprung_masses):
-        return jax.vmap(lambda m: self.objective(design, m))(sprung_masses)
+        return self.batch_map(self.objective, in_axes=(None, 0))(design, sprung_masses)
 
     def mean_objective(self, design, sprung_masses):
         return jnp.mean(self.batch_objective(design, sprung_masses))
@@ -627,7 +646,7 @@ def diffrax_batch_objective(case: BenchmarkCase):
         )
         return metrics.wk_weighted_rms(solution.ys[:n], dt)
 
-    return lambda design, sprung_masses: jax.vmap(lambda m: objective(design, m))(sprung_masses)
+    return case.batch_map(objective, in_axes=(None, 0))
 
 
 def convergence(steps: int, loads: int = 8) -> dict:
@@ -751,12 +770,12 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
     factors, masses = sharded(scale), sharded(jnp.asarray(case.sprung_masses(batch)))
     progress(f"full vehicle against the quarter car, {batch} loads x {steps} steps ...")
     start = time.perf_counter()
-    full = jax.jit(jax.vmap(full_objective, in_axes=(None, 0))).lower(volumes, factors).compile()
+    full = jax.jit(case.batch_map(full_objective, in_axes=(None, 0))).lower(volumes, factors).compile()
     full_compile_s = time.perf_counter() - start
     compiled = {
         "full_vehicle": (full, (volumes, factors)),
         "quarter_car": (
-            jax.jit(jax.vmap(corner_objective, in_axes=(None, 0))).lower(volumes, factors).compile(),
+            jax.jit(case.batch_map(corner_objective, in_axes=(None, 0))).lower(volumes, factors).compile(),
             (volumes, factors),
         ),
         "benchmark_quarter_car": (
@@ -773,7 +792,11 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
     progress("full vehicle: jit(grad) compile ...")
     start = time.perf_counter()
     jax.jit(
-        jax.grad(lambda v, f: jnp.mean(jax.vmap(lambda x: full_objective(v, x, FULL_VEHICLE_CHECKPOINT))(f)))
+        jax.grad(
+            lambda v, f: jnp.mean(
+                case.batch_map(lambda w, x: full_objective(w, x, FULL_VEHICLE_CHECKPOINT), in_axes=(None, 0))(v, f)
+            )
+        )
     ).lower(volumes, factors).compile()
     grad_compile_s = time.perf_counter() - start
     rate = {name: batch * steps / min(t) for name, t in runs.items()}
@@ -839,12 +862,17 @@ def run_benchmark(
     reference = reference_objective(steps, np.asarray(one_device)[:reference_loads])
     errors = {}
 
-    naive_fn = lambda m: naive_jax.batch_objective(m, case.road_height[0], case.road_rate[0], case.dt)  # noqa: E731
-    implementations = {"hpsjax": (case.batch_objective, (case.design,)), "naive_jax": (naive_fn, ())}
-    diffrax_fn = diffrax_batch_objective(case)
-    if diffrax_fn is not None:
-        implementations["diffrax_rk4"] = (diffrax_fn, (case.design,))
-    else:
+    def implementations_of(c: BenchmarkCase) -> dict:
+        naive = c.batch_map(lambda m: naive_jax.objective(m, c.road_height[0], c.road_rate[0], c.dt))
+        found = {"hpsjax": (c.batch_objective, (c.design,)), "naive_jax": (naive, ())}
+        diffrax_fn = diffrax_batch_objective(c)
+        if diffrax_fn is not None:
+            found["diffrax_rk4"] = (diffrax_fn, (c.design,))
+        return found
+
+    implementations = implementations_of(case)
+    diffrax_fn = implementations.get("diffrax_rk4", (None,))[0]
+    if diffrax_fn is None:
         out["diffrax"] = "not installed (pip install -e '.[bench]')"
     # every implementation compiled first, then timed in alternating runs (the same minutes of a shared host):
     # on the same devices (the batch sharded the same way) and again all on one device
@@ -892,7 +920,7 @@ def run_benchmark(
         progress("the same on one device, alternating ...")
         one = {
             name: (jax.jit(fn).lower(*args, one_device).compile(), args + (one_device,))
-            for name, (fn, args) in implementations.items()
+            for name, (fn, args) in implementations_of(dataclasses.replace(case, devices=1)).items()
         }
         for function, args in one.values():
             jax.block_until_ready(function(*args))

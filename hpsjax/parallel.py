@@ -1,10 +1,15 @@
 """Data parallelism over a batch axis with `jax.sharding`: Monte Carlo over loads, designs or road seeds.
 
-A batch of independent simulations (one per sprung mass, say) is embarrassingly parallel. `sharded_vmap` pads the
-batch to a multiple of the device count, lays it out along a one-dimensional device mesh with
-`NamedSharding(mesh, PartitionSpec("batch"))` and runs `jit(vmap(fn))` on it; XLA's SPMD partitioner gives each
-device its slice, with no communication except where `fn`'s outputs are reduced over the batch. The answers are
-those of one device (each simulation is computed by the same code on its own data).
+A batch of independent simulations (one per sprung mass, say) is embarrassingly parallel. `batch_map(fn)` is
+`vmap(fn)` with the batch split along a one-dimensional device mesh (axis `batch`): under `jax.shard_map` each
+device runs `vmap(fn)` on its own block, with no communication. `sharded_vmap` pads the batch to a multiple of the
+device count, lays it out with `NamedSharding(mesh, PartitionSpec("batch"))` and runs `jit(batch_map(fn))` on it.
+The answers are those of one device (each simulation is computed by the same code on its own data).
+
+Why `shard_map` and not `jit(vmap(fn))` on sharded inputs: XLA's SPMD partitioner does not partition an FFT along
+its batch axes; it gathers the whole batch to every device before each FFT (the ISO 2631 Wk weighting,
+`hpsjax.metrics.wk_weighted`), so every device weights every load and two devices were no faster than one on the
+benchmark (measured: docs/performance.md). Under `shard_map` the partitioner is not involved.
 
 On one host the CPU can be split into several XLA devices with
 `XLA_FLAGS=--xla_force_host_platform_device_count=N` (set before JAX starts), which is how the batch uses all
@@ -113,8 +118,48 @@ def shard_batch(tree, mesh: Mesh):
     return jax.tree_util.tree_map(place, tree)
 
 
+def batch_map(fn: Callable, mesh: Mesh | None = None, in_axes: int | None | Sequence[int | None] = 0) -> Callable:
+    """`vmap(fn, in_axes)` with the batch split over the mesh's devices: each device maps its own block.
+
+    A function to call inside `jit` (and to differentiate: `jax.grad` and `jax.jvp` pass through `shard_map`).
+    On a mesh of one device it is `vmap(fn, in_axes)` itself.
+
+    Args:
+        fn: a function of one batch element, returning a pytree of arrays.
+        mesh: a one-dimensional mesh with axis `batch` (default `batch_mesh()`).
+        in_axes: 0 (every positional argument batched along its leading axis) or one entry per positional
+            argument, 0 (batched) or None (the same for every element, e.g. a design); as in `jax.vmap`.
+
+    Returns:
+        A function of the batched arguments returning the batched outputs (leading axis B). B must be a multiple
+        of the mesh's size (`pad_batch` pads a batch).
+    """
+    mesh = batch_mesh() if mesh is None else mesh
+    mapped = jax.vmap(fn, in_axes=in_axes)
+    if mesh.size == 1:
+        return mapped
+
+    def run(*args):
+        axes = (in_axes,) * len(args) if in_axes in (0, None) else tuple(in_axes)
+        if any(a not in (0, None) for a in axes):
+            raise ValueError(f"in_axes = {in_axes!r}: each entry must be 0 (batched) or None (not batched)")
+        size = {np.shape(leaf)[0] for a, x in zip(axes, args) if a == 0 for leaf in jax.tree_util.tree_leaves(x)}
+        if any(n % mesh.size for n in size):
+            raise ValueError(
+                f"batch size = {sorted(size)} is not a multiple of the mesh's {mesh.size} devices "
+                f"(pad it with pad_batch)"
+            )
+        specs = tuple(PartitionSpec(BATCH_AXIS) if a == 0 else PartitionSpec() for a in axes)
+        # check_vma=False: the simulator's scan starts from constants (replicated) and carries per-element values
+        return jax.shard_map(mapped, mesh=mesh, in_specs=specs, out_specs=PartitionSpec(BATCH_AXIS), check_vma=False)(
+            *args
+        )
+
+    return run
+
+
 def sharded_vmap(fn: Callable, mesh: Mesh | None = None) -> Callable:
-    """`jit(vmap(fn))` over the leading axis of its argument(s), sharded across the mesh; pads and unpads.
+    """`jit(batch_map(fn))` over the leading axis of its argument(s), sharded across the mesh; pads and unpads.
 
     Args:
         fn: a function of one batch element (pytree arguments allowed), returning a pytree of arrays.
@@ -129,7 +174,7 @@ def sharded_vmap(fn: Callable, mesh: Mesh | None = None) -> Callable:
     """
     mesh = batch_mesh() if mesh is None else mesh
     sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
-    batched = jax.jit(jax.vmap(fn), in_shardings=sharding, out_shardings=sharding)
+    batched = jax.jit(batch_map(fn, mesh), in_shardings=sharding, out_shardings=sharding)
     several_processes = len({d.process_index for d in mesh.devices.flat}) > 1
 
     def run(*args):
@@ -180,6 +225,7 @@ def chunked_vmap(fn: Callable, chunk: int, *, progress: Callable[[int], None] | 
 
 __all__ = [
     "BATCH_AXIS",
+    "batch_map",
     "batch_mesh",
     "chunked_vmap",
     "configure_cpu",

@@ -130,6 +130,7 @@ SLOW = (
     "tests/test_parallel.py::test_montecarlo_sharded_equals_one_device",
     "tests/test_parallel.py::test_montecarlo_two_processes_equal_one_process",
     "tests/test_parallel.py::test_sharded_vmap_equals_vmap_and_unpads",
+    "tests/test_parallel.py::test_batch_map_splits_the_wk_weighting_over_the_devices",
     "tests/test_pytrees.py::test_grad_and_jacfwd_of_whole_vehicle_strut_and_gas",
     "tests/test_pytrees.py::test_vmap_over_batches_of_whole_pytrees",
     "tests/test_road.py::test_sampled_profile_is_the_natural_cubic_spline_nonuniform",

@@ -109,6 +109,40 @@ def test_sharded_vmap_equals_vmap_and_unpads():
     assert out.stdout.strip() == "ok"
 
 
+def test_batch_map_splits_the_wk_weighting_over_the_devices():
+    """On 2 host devices `batch_map` equals plain `vmap` (values and gradients through the FFT of the Wk weighting
+    and a scan), and its compiled program gathers nothing: under `jit(vmap)` on sharded inputs XLA's partitioner
+    all-gathers the batch before each FFT (every device weights every load), which `shard_map` avoids."""
+    code = (
+        "import jax, jax.numpy as jnp, numpy as np\n"
+        "jax.config.update('jax_enable_x64', True)\n"
+        "from hpsjax import metrics, parallel\n"
+        "t = jnp.arange(600) * 1e-3\n"
+        "def f(c, m):\n"
+        "    y = jax.lax.scan(lambda s, ti: (s + 1e-3 * (jnp.sin(20 * ti) - c * s) / m, s), 0.0, t)[1]\n"
+        "    return metrics.wk_weighted_rms(y, 1e-3)\n"
+        "m = parallel.shard_batch(jnp.linspace(1.0, 2.0, 8), parallel.batch_mesh())\n"
+        "mapped = jax.jit(parallel.batch_map(f, in_axes=(None, 0)))\n"
+        "plain = jax.jit(jax.vmap(f, in_axes=(None, 0)))\n"
+        "np.testing.assert_allclose(mapped(3.0, m), plain(3.0, m), rtol=1e-13, atol=0)\n"
+        "g = jax.grad(lambda c: jnp.mean(parallel.batch_map(f, in_axes=(None, 0))(c, m)))(3.0)\n"
+        "h = jax.grad(lambda c: jnp.mean(jax.vmap(f, in_axes=(None, 0))(c, m)))(3.0)\n"
+        "np.testing.assert_allclose(g, h, rtol=1e-12)\n"
+        "assert 'all-gather' not in mapped.lower(3.0, m).compile().as_text()\n"
+        "assert 'all-gather' in plain.lower(3.0, m).compile().as_text()  # what batch_map avoids\n"
+        "try:\n"
+        "    parallel.batch_map(f, in_axes=(None, 0))(3.0, jnp.ones(3))\n"
+        "except ValueError as e:\n"
+        "    assert 'not a multiple' in str(e)\n"
+        "else:\n"
+        "    raise AssertionError('an odd batch was accepted')\n"
+        "print('ok')\n"
+    )
+    out = _configure_in_child(code, "--xla_force_host_platform_device_count=2")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
+
+
 def _configure_in_child(code: str, xla_flags: str | None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     if xla_flags is not None:
