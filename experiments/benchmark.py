@@ -41,9 +41,10 @@ import time
 from pathlib import Path
 
 # The library runs the batch on every core: XLA:CPU gives one host device one thread, so the CPU is split into one
-# device per core before JAX starts and the batch is sharded over them; LLVM is asked for 512-bit vectors
-# (`hpsjax.parallel.configure_cpu`). `--devices N`, `--vector-width 0` (LLVM's default) or flags already in
-# XLA_FLAGS take precedence. The naive version runs in the same process (the same compiler flags), on one device.
+# device per core before JAX starts and the batch is sharded over them (`hpsjax.parallel.configure_cpu`). LLVM's
+# vector width is left at its default: 512-bit vectors miscompile jnp.arctan (the full vehicle's tyres) in jax
+# 0.10.2 (`configure_cpu`'s docstring). `--devices N`, `--vector-width W` or flags already in XLA_FLAGS take
+# precedence. The naive version runs in the same process (the same compiler flags), on one device.
 if __name__ == "__main__":
     from hpsjax.parallel import configure_cpu
 
@@ -51,7 +52,7 @@ if __name__ == "__main__":
         argv = sys.argv[1:]
         return int(argv[argv.index(name) + 1]) if name in argv[:-1] else default
 
-    configure_cpu(_option("--devices", None), _option("--vector-width", 512) or None)
+    configure_cpu(_option("--devices", None), _option("--vector-width", 0) or None)
 
 import _common  # noqa: E402
 import benchmark_case as bc  # noqa: E402
@@ -1093,10 +1094,10 @@ def main(argv=None) -> int:
     p.add_argument(
         "--vector-width",
         type=int,
-        default=512,
+        default=0,
         choices=(0, 128, 256, 512),
-        help="LLVM's preferred vector width in bits for both JAX versions (default 512; 0: LLVM's "
-        "default; read before JAX starts)",
+        help="LLVM's preferred vector width in bits for every implementation (default 0: LLVM's own; 512 "
+        "miscompiles jnp.arctan, used by the full vehicle's tyres, in jax 0.10.2; read before JAX starts)",
     )
     p.add_argument(
         "--grad16-batch",

@@ -14,8 +14,8 @@ benchmark (measured: docs/performance.md). Under `shard_map` the partitioner is 
 On one host the CPU can be split into several XLA devices with
 `XLA_FLAGS=--xla_force_host_platform_device_count=N` (set before JAX starts), which is how the batch uses all
 cores; on GPU nodes and clusters call `jax.distributed.initialize()` first and the mesh spans every process's
-devices (docs: docs/performance.md). `configure_cpu` sets that flag, and LLVM's preferred vector width, for a
-script before JAX starts.
+devices (docs: docs/performance.md). `configure_cpu` sets that flag (and, if asked, LLVM's preferred vector width)
+for a script before JAX starts.
 """
 
 from __future__ import annotations
@@ -34,15 +34,16 @@ _DEVICE_FLAG = "--xla_force_host_platform_device_count"
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
 
 
-def configure_cpu(devices: int | None = None, vector_width: int | None = 512) -> str:
+def configure_cpu(devices: int | None = None, vector_width: int | None = None) -> str:
     """Set this process's XLA CPU flags (`XLA_FLAGS`) before JAX starts; returns the resulting flags.
 
     - `devices` host devices (default: one per core, `os.cpu_count()`): XLA:CPU runs one device's work on one
       thread, so a batch sharded over the devices (`sharded_vmap`) uses every core.
-    - `vector_width` bits for LLVM's preferred vector width (`None` leaves LLVM's default, 256 bits on AVX-512
-      CPUs): measured on this project's benchmark machine (Xeon, AVX-512), 512-bit vectors make the benchmark's
-      forward run 1.1-1.3x and its forward-mode gradient 1.2-1.4x faster (docs/PERFORMANCE_NOTES.md); on CPUs
-      without AVX-512 the flag changes nothing. Results are unchanged (no fast-math).
+    - `vector_width` bits for LLVM's preferred vector width (`None`, the default, leaves LLVM's choice, 256 bits
+      on AVX-512 CPUs). 512-bit vectors made the quarter-car benchmark 1.1-1.3x faster on this project's Xeon,
+      but with jax 0.10.2 they miscompile the vectorised `jnp.arctan`: at a batch of 64 it is wrong by up to 13x
+      its value (found: the full vehicle's Magic Formula tyres gave Wk objectives off by 1e-3 to 20x under `vmap`;
+      tests/test_parallel.py checks the default). Pass 512 only for models without arctan, and check the results.
 
     Flags already present in `XLA_FLAGS` are kept (the user's choice wins). The library never calls this itself:
     scripts do, first thing (`experiments/benchmark.py`, `experiments/montecarlo_loads.py`).

@@ -127,6 +127,7 @@ SLOW = (
     "tests/test_metrics.py::test_weighted_vdv_of_sine_scales_with_wk",
     "tests/test_metrics.py::test_wk_rms_adjoint_jvp_equals_autodiff_of_the_composition",
     "tests/test_parallel.py::test_configure_cpu_sets_devices_and_vector_width_before_jax_starts",
+    "tests/test_parallel.py::test_configure_cpu_defaults_compile_arctan_correctly",
     "tests/test_parallel.py::test_montecarlo_sharded_equals_one_device",
     "tests/test_parallel.py::test_montecarlo_two_processes_equal_one_process",
     "tests/test_parallel.py::test_sharded_vmap_equals_vmap_and_unpads",

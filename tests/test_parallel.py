@@ -157,8 +157,25 @@ def test_configure_cpu_sets_devices_and_vector_width_before_jax_starts():
     out = _configure_in_child(code, None)
     assert out.returncode == 0, out.stderr
     flags, count = out.stdout.split("\n")[:2]
-    assert "--xla_force_host_platform_device_count=3" in flags and "--xla_cpu_prefer_vector_width=512" in flags
+    assert "--xla_force_host_platform_device_count=3" in flags and "--xla_cpu_prefer_vector_width" not in flags
     assert count == "3"
+
+
+def test_configure_cpu_defaults_compile_arctan_correctly():
+    """Under `configure_cpu()`'s flags a vmapped `jnp.arctan` equals NumPy's (with 512-bit vectors jax 0.10.2's
+    XLA:CPU gets it wrong by up to 13x at a batch of 64 on AVX-512 CPUs, which broke the full vehicle's tyres)."""
+    code = (
+        "from hpsjax.parallel import configure_cpu\n"
+        "configure_cpu(1)\n"
+        "import jax, jax.numpy as jnp, numpy as np\n"
+        "jax.config.update('jax_enable_x64', True)\n"
+        "x = np.linspace(-3.0, 3.0, 64)\n"
+        "np.testing.assert_allclose(jax.jit(jax.vmap(jnp.arctan))(jnp.asarray(x)), np.arctan(x), rtol=1e-14)\n"
+        "print('ok')\n"
+    )
+    out = _configure_in_child(code, None)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
 
 
 def test_configure_cpu_keeps_the_users_flags():
