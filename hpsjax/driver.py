@@ -111,8 +111,20 @@ def init_state(driver: PreviewDriver) -> jax.Array:
 
 
 def _sinc(u):
-    """sin(u)/u, smooth through u = 0 (jnp.sinc is the normalised sin(πx)/(πx))."""
-    return jnp.sinc(u / jnp.pi)
+    """sin(u)/u, with accurate derivatives through u = 0.
+
+    Below |u| = 0.1 the Maclaurin series to u^8 (truncation below 3e-18); above it sin(u)/u, whose derivative
+    (u cos u - sin u)/u^2 cancels to about 1e-14 there. Not `jnp.sinc`: autodiff of its sin(x)/x branch loses the
+    derivative to cancellation at small x (relative error ~1e-16/x^2: at x = 1e-7 it is 3 % off in forward mode and
+    the two modes disagree), and the driver's yaw-rate arc evaluates it at u = r T, near 0 on every straight; the
+    full vehicle's reverse-mode gradients were off by up to 5 % (tests/test_driver.py).
+    """
+    u = jnp.asarray(u, dtype=float)
+    small = jnp.abs(u) < 0.1
+    u2 = jnp.where(small, u, 0.0) ** 2
+    series = 1.0 - u2 / 6.0 * (1.0 - u2 / 20.0 * (1.0 - u2 / 42.0 * (1.0 - u2 / 72.0)))
+    safe = jnp.where(small, 1.0, u)
+    return jnp.where(small, series, jnp.sin(safe) / safe)
 
 
 def predicted_point(driver: PreviewDriver, x, y, yaw, lateral_velocity, yaw_rate, speed):

@@ -367,6 +367,9 @@ def _check_fast_modes(setup: Setup, dt: float) -> None:
         )
 
 
+FLAT = True
+
+
 class _StateLayout:
     """The integrated state as a tuple of scalars (per load), and the way back to a `VehicleState`.
 
@@ -387,9 +390,16 @@ class _StateLayout:
         self._keys = [(name, i) for name, leaf in zip(fields, y0) for i in range(int(np.size(leaf)))]
 
     def pack(self, y: VehicleState) -> tuple:
+        if FLAT and isinstance(y, full_vehicle.FullVehicleState):
+            flat = jax.flatten_util.ravel_pytree(y)[0]
+            return flat[np.asarray([self._keys.index(k) for k in self.dynamic])]
         return tuple(jnp.ravel(getattr(y, name))[i] for name, i in self.dynamic)
 
     def unpack(self, scalars: tuple) -> VehicleState:
+        if not isinstance(scalars, tuple):
+            index = np.asarray([self.slot.get(k, -1) for k in self._keys])
+            frozen = np.asarray([k not in self.slot for k in self._keys])
+            return self._unravel(jnp.where(frozen, self._y0_flat, scalars[np.maximum(index, 0)]))
         # one stack of all elements and `ravel_pytree`'s unravel: measured faster than stacking leaf by leaf (XLA
         # simplifies the slices of the stack; leaf-wise stacks leave more copies in the JVP)
         return self._unravel(

@@ -132,6 +132,7 @@ SLOW = (
     "tests/test_parallel.py::test_montecarlo_two_processes_equal_one_process",
     "tests/test_parallel.py::test_sharded_vmap_equals_vmap_and_unpads",
     "tests/test_parallel.py::test_batch_map_splits_the_wk_weighting_over_the_devices",
+    "tests/test_driver.py::test_driven_full_vehicle_reverse_mode_equals_forward_mode",
     "tests/test_pytrees.py::test_grad_and_jacfwd_of_whole_vehicle_strut_and_gas",
     "tests/test_pytrees.py::test_vmap_over_batches_of_whole_pytrees",
     "tests/test_road.py::test_sampled_profile_is_the_natural_cubic_spline_nonuniform",

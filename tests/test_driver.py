@@ -174,3 +174,59 @@ def test_vmap_over_drivers_equals_loop():
 def test_validate_rejects(change, name):
     with pytest.raises(ValueError, match=name):
         PreviewDriver().replace(**change).validate()
+
+
+def test_sinc_and_its_derivative_are_accurate_through_zero():
+    """The driver's sin(u)/u and its first derivative against the Maclaurin series (|u| < 0.1) and the closed
+    form (u cos u - sin u)/u^2 in long double, in both modes: autodiff of jnp.sinc's sin(x)/x branch loses the
+    derivative to cancellation at small x (3 % at 1e-7), which made reverse-mode gradients of driven runs wrong."""
+    from hpsjax.driver import _sinc
+
+    long = np.longdouble
+    for u in (0.0, 1e-12, 1e-9, 1e-7, 1e-5, 1e-3, 0.0999999, 0.1, 0.1000001, 0.5, 2.0, -0.05, -3.0):
+        x = long(u)
+        if abs(u) < 0.1:
+            value = 1 - x**2 / 6 + x**4 / 120 - x**6 / 5040 + x**8 / 362880
+            slope = -x / 3 + x**3 / 30 - x**5 / 840 + x**7 / 45360
+        else:
+            value, slope = np.sin(x) / x, (x * np.cos(x) - np.sin(x)) / x**2
+        assert abs(float(_sinc(u)) - float(value)) <= np.finfo(float).eps * abs(float(value))  # one ulp
+        assert abs(float(jax.grad(_sinc)(u)) - float(slope)) <= 2e-15, u
+        assert abs(float(jax.jvp(_sinc, (u,), (1.0,))[1]) - float(slope)) <= 2e-15, u
+
+
+def test_driven_full_vehicle_reverse_mode_equals_forward_mode():
+    """`jax.grad` (checkpointed) and `jax.jacfwd` of a driven full-vehicle batch objective agree to 1e-10 (with
+    jnp.sinc in the driver's preview they differed by 1e-5 to 5e-2, depending on the load and the batch)."""
+    from hpsjax import full_vehicle as fv
+    from hpsjax import metrics
+    from hpsjax.road import two_track_iso8608
+    from hpsjax.simulation import simulate
+
+    vehicle0, strut = fv.defender_110()
+    dt, steps = 1e-3, 1000
+    left, right = two_track_iso8608("C", 20.0 * steps * dt + 10.0, 1.486, seed=8608)
+    ex = fv.road_excitation(
+        vehicle0, dt, steps, 20.0, left, right, driver=PreviewDriver(), path=double_lane_change_course().path
+    )
+    factors = jnp.array([1.01107624, 0.92489222, 1.04185575, 0.90692766])
+
+    def mean(volumes, checkpoint):
+        def one(factor):
+            vehicle = vehicle0.replace(sprung_mass=vehicle0.sprung_mass * factor, nominal_sprung_mass=2400.0)
+            history = simulate(
+                vehicle,
+                strut.replace(accumulator_volumes=volumes),
+                ex,
+                dt,
+                outputs=("body_acceleration",),
+                checkpoint=checkpoint,
+            ).history
+            return metrics.wk_weighted_rms(history["body_acceleration"][0], dt)
+
+        return jnp.mean(jax.vmap(one)(factors))
+
+    volumes = jnp.asarray(strut.accumulator_volumes, dtype=float)
+    reverse = np.asarray(jax.jit(jax.grad(lambda v: mean(v, True)))(volumes))
+    forward = np.asarray(jax.jit(jax.jacfwd(lambda v: mean(v, False)))(volumes))
+    np.testing.assert_allclose(reverse, forward, rtol=1e-10)
