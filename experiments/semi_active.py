@@ -25,7 +25,8 @@ Cases (roll plane): road seeds (`--seeds`, default 1, 2, 3) x axle sprung masses
 1050, 1200, 1350 kg; 1200 kg, the nominal load, is always included); the accumulators are charged at 1200 kg and
 the struts levelled (`Strut.levelling`: the ride height is restored at every load). Training cases: one of each
 seed and each load, (1, 1200), (2, 1350), (3, 1050) for the defaults (`training_labels`); the others are held out.
-Full vehicle: road seeds 1, 2, 3, 4 at the preset's load; the first half (1, 2) train, the others are held out.
+Full vehicle: road seeds 1, 2, 3 x body sprung masses 2200, 2400, 2600 kg (charged at 2400 kg, levelled), trained
+and held out as on the roll plane: (1, 2400), (2, 2600), (3, 2200) train.
 
 Optimisation (`hpsjax.control.optimise_switching`): the hard rules of `START_GRID` are scored on the training
 cases and the best one starts Adam (optax) on the relaxed (sigmoid) rule, with forward-mode gradients through the
@@ -85,7 +86,9 @@ SEEDS = (1, 2, 3)
 SPRUNG_MASSES = (1050.0, 1200.0, 1350.0)  # kg per axle; the accumulators are charged at 1200 kg, levelled
 NOMINAL_MASS = 1200.0
 NOISE_SEED = 2026
-FULL_VEHICLE_SEEDS = (1, 2, 3, 4)  # road seeds of the full vehicle's cases; the first half train
+FULL_VEHICLE_SEEDS = (1, 2, 3)  # road seeds of the full vehicle's cases
+FULL_VEHICLE_MASSES = (2200.0, 2400.0, 2600.0)  # kg, the whole body; charged at 2400 kg (the preset), levelled
+FULL_VEHICLE_NOMINAL_MASS = 2400.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -213,21 +216,25 @@ def make_cases(labels, setup: Setup, *, dt, straight, road_class, design) -> Cas
     return Cases(scenarios, tuple((int(s), float(m)) for s, m in labels), params)
 
 
-def make_full_vehicle_cases(seeds, setup: Setup, *, dt, straight) -> Cases:
-    """The full vehicle (`hpsjax.full_vehicle.defender_110`, its own strut with the setup's valves) on road seeds."""
+def make_full_vehicle_cases(labels, setup: Setup, *, dt, straight, road="iso8608", road_class="C") -> Cases:
+    """The full vehicle (`hpsjax.full_vehicle.defender_110`, its own strut with the setup's valves, levelled) on
+    (road seed, sprung mass of the whole body in kg) cases."""
     scenarios = []
-    for seed in seeds:
-        sc = control.full_vehicle_scenario(dt=dt, straight_time=straight, seed=seed)
-        strut = sc.strut.replace(valve_time_constant=setup.valve_time_constant, valve_law=setup.valve_law)
+    for seed, mass in labels:
+        sc = control.full_vehicle_scenario(
+            dt=dt, straight_time=straight, seed=seed, road=road, road_class=road_class, sprung_mass=mass
+        )
+        strut = sc.strut.replace(
+            valve_time_constant=setup.valve_time_constant, valve_law=setup.valve_law, levelling=True
+        )
         scenarios.append(dataclasses.replace(sc, strut=strut))
-    mass = float(scenarios[0].vehicle.sprung_mass)
 
     def sensors_of(sc):
         height = float(sc.vehicle.cg_height - sc.vehicle.roll_axis_height())
         return sensors_for(setup, accelerometer_height=height)
 
     params = _batched_params(scenarios, sensors_of)
-    return Cases(tuple(scenarios), tuple((int(s), mass) for s in seeds), params)
+    return Cases(tuple(scenarios), tuple((int(s), float(m)) for s, m in labels), params)
 
 
 def _stacked(cases: Cases):
@@ -424,7 +431,8 @@ def plot(args, sc, histories, results, curve, prefix):
     for ax in axes:
         ax.axvspan(*sc.handling_window, color="0.9", zorder=0)
         ax.grid(alpha=0.3)
-    road = "Belgian paving, four wheel paths" if full else f"ISO 8608 class {sc.road_class}"
+    road = f"ISO 8608 class {sc.road_class}" if sc.road_class else "Belgian paving"
+    road += ", four wheel paths" if full else ""
     what = "full vehicle, driven" if full else "roll plane,"
     fig.suptitle(
         f"Ride and handling run ({what} double lane change at {sc.speed * 3.6:.0f} km/h; {road}; grey: course)",
@@ -473,12 +481,22 @@ def _float_list(text: str) -> tuple[float, ...]:
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--design", metavar="JSON", default=None, help="design from optimise/design_4s4.py --json")
-    p.add_argument("--road-class", default="C", help="ISO 8608 road class of the roll plane (default C)")
+    p.add_argument("--road-class", default="C", help="ISO 8608 road class (default C)")
+    p.add_argument(
+        "--road",
+        choices=control.FULL_VEHICLE_ROADS,
+        default="iso8608",
+        help="full vehicle: the ISO 8608 tracks of --road-class (default) or the Belgian paving proxy",
+    )
     p.add_argument("--steps", type=int, default=None, help="Adam steps (default 8 quick, 12 full)")
     p.add_argument("--levers", action="store_true", help="measure each lever alone instead (nominal case)")
     p.add_argument("--vehicle", choices=("roll-plane", "full"), default="roll-plane", help="the vehicle model")
     p.add_argument("--seeds", default=None, help="road seeds, comma-separated (default 1,2,3)")
-    p.add_argument("--sprung-masses", default=None, help="roll plane: axle sprung masses in kg (1050,1200,1350)")
+    p.add_argument(
+        "--sprung-masses",
+        default=None,
+        help="sprung masses in kg: roll plane the axle's (1050,1200,1350), full vehicle the body's (2200,2400,2600)",
+    )
     args = p.parse_args(argv)
     _common.check_outputs(args)
     if args.steps is not None and args.steps < 0:
@@ -494,20 +512,19 @@ def main(argv=None) -> int:
     if any(x != int(x) for x in seeds):
         raise _common.ExperimentError(f"--seeds must be whole numbers, got {args.seeds!r}")
     seeds = tuple(int(x) for x in seeds)
-    masses = _float_list(args.sprung_masses) if args.sprung_masses else SPRUNG_MASSES
+    nominal_mass = FULL_VEHICLE_NOMINAL_MASS if full else NOMINAL_MASS
+    masses = _float_list(args.sprung_masses) if args.sprung_masses else (FULL_VEHICLE_MASSES if full else SPRUNG_MASSES)
+    if nominal_mass not in masses:
+        masses = (*masses, nominal_mass)
     design = control.read_design(args.design)
+    labels = [(s, m) for s in seeds for m in masses]
+    training = training_labels(seeds, masses, nominal_mass)
+    nominal = (seeds[0], nominal_mass)
     if full:
-        labels = None  # set from the cases (the vehicle's own mass)
-        cases = make_full_vehicle_cases(seeds, FINAL, dt=dt, straight=straight)
-        labels = list(cases.labels)
-        training = labels[: max(1, len(labels) // 2)]
-        nominal = labels[0]
+        cases = make_full_vehicle_cases(
+            labels, FINAL, dt=dt, straight=straight, road=args.road, road_class=args.road_class
+        )
     else:
-        if NOMINAL_MASS not in masses:
-            masses = (*masses, NOMINAL_MASS)
-        labels = [(s, m) for s in seeds for m in masses]
-        training = training_labels(seeds, masses)
-        nominal = (seeds[0], NOMINAL_MASS)
         cases = make_cases(labels, FINAL, dt=dt, straight=straight, road_class=args.road_class, design=design)
     n = len(labels)
     nominal_index = labels.index(nominal)
@@ -649,7 +666,7 @@ def main(argv=None) -> int:
             "dt_s": dt,
             "duration_s": sc.duration,
             "straight_time_s": straight,
-            "road": sc.road if full else f"ISO 8608 class {sc.road_class}",
+            "road": f"ISO 8608 class {sc.road_class}" if sc.road_class else sc.road,
             "road_seed": nominal[0],
             "sprung_mass_kg": nominal[1],
             "speed_m_s": sc.speed,

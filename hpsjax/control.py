@@ -993,7 +993,9 @@ class FullVehicleScenario(_Windows):
         course: the cone course (`hpsjax.manoeuvre.double_lane_change_course`).
         speed: forward speed, m/s.
         straight_time: the straight part before the course entry and after its exit, s.
-        road: which road ("belgian-paving": `hpsjax.road.two_track_belgian_paving`, enveloped over 0.2 m).
+        road: which road: "iso8608" (`hpsjax.road.two_track_iso8608` of class `road_class`, the roll plane's) or
+            "belgian-paving" (`hpsjax.road.two_track_belgian_paving`); each track enveloped over the contact length.
+        road_class: the ISO 8608 class of the "iso8608" road (`None` for the Belgian paving).
     """
 
     vehicle: object
@@ -1004,6 +1006,7 @@ class FullVehicleScenario(_Windows):
     speed: float
     straight_time: float
     road: str
+    road_class: str | None = None
 
     @property
     def n_steps(self) -> int:
@@ -1015,6 +1018,10 @@ class FullVehicleScenario(_Windows):
         return self.straight_time, self.straight_time + self.course.course_length / self.speed
 
 
+#: Roads of `full_vehicle_scenario`.
+FULL_VEHICLE_ROADS = ("iso8608", "belgian-paving")
+
+
 def full_vehicle_scenario(
     *,
     dt: float = 1e-3,
@@ -1024,14 +1031,23 @@ def full_vehicle_scenario(
     vehicle=None,
     strut: Strut | None = None,
     contact_length: float = 0.2,
+    road: str = "iso8608",
+    road_class: str = "C",
+    sprung_mass: float | None = None,
 ) -> FullVehicleScenario:
     """The ride-and-handling scenario on the full vehicle (`FullVehicleScenario`).
 
     `hpsjax.full_vehicle.defender_110()` (vehicle and strut, unless given) drives at the lane change's speed
-    (default 45 km/h) over the Belgian paving proxy on its four wheel paths (`two_track_belgian_paving`, left and
-    right tracks, the rear wheels a wheelbase behind, each track enveloped over the tyre's contact length); the
-    preview driver (`hpsjax.driver.PreviewDriver`) steers it along the ISO 3888-1 course's centre line, which the
-    CG enters at `straight_time` and leaves `straight_time` before the end of the run.
+    (default 45 km/h) over two correlated wheel tracks, left and right, the rear wheels a wheelbase behind, each
+    track enveloped over the tyre's contact length; the preview driver (`hpsjax.driver.PreviewDriver`) steers it
+    along the ISO 3888-1 course's centre line, which the CG enters at `straight_time` and leaves `straight_time`
+    before the end of the run.
+
+    The road is by default the roll plane's (`scenario`): ISO 8608 class C (`two_track_iso8608`, the same tracks
+    for the same seed). On the Belgian paving proxy (`two_track_belgian_paving`, the D/E class boundary) at
+    45 km/h the soft ride setting of the default strut rides on its end stops for up to 64 % of a straight and its
+    wheels leave the ground up to 45 % of the time (docs/guide/semi-active.md), so that road scores end-stop
+    impacts, not the ride comfort the 4S4's ride setting is for; it stays available as `road="belgian-paving"`.
 
     Args:
         dt: step, s.
@@ -1041,6 +1057,11 @@ def full_vehicle_scenario(
         vehicle: the `FullVehicle` (default the preset's).
         strut: its strut (default the preset's).
         contact_length: the tyre's enveloping length, m.
+        road: "iso8608" or "belgian-paving" (`FULL_VEHICLE_ROADS`).
+        road_class: ISO 8608 class of the "iso8608" road ("C": average-to-poor).
+        sprung_mass: the whole body's sprung mass in kg, with the accumulators charged at the vehicle's own
+            (nominal) mass and the three body inertias scaled in proportion (the payload distributed like the
+            body); `None`: nominal. Give a levelled strut (`Strut.levelling`) to keep the nominal ride height.
     """
     from hpsjax.driver import PreviewDriver
     from hpsjax.full_vehicle import defender_110, road_excitation
@@ -1049,16 +1070,31 @@ def full_vehicle_scenario(
 
     check_positive("dt", dt, "s")
     check_positive("straight_time", straight_time, "s")
+    check_choice("road", road, FULL_VEHICLE_ROADS)
     preset_vehicle, preset_strut = defender_110()
     vehicle = preset_vehicle if vehicle is None else vehicle
     strut = preset_strut if strut is None else strut
+    if sprung_mass is not None:
+        check_positive("sprung_mass", sprung_mass, "kg")
+        nominal = vehicle.sprung_mass if vehicle.nominal_sprung_mass is None else vehicle.nominal_sprung_mass
+        scale = float(sprung_mass) / float(vehicle.sprung_mass)
+        vehicle = vehicle.replace(
+            sprung_mass=float(sprung_mass),
+            nominal_sprung_mass=nominal,
+            roll_inertia=vehicle.roll_inertia * scale,
+            pitch_inertia=vehicle.pitch_inertia * scale,
+            yaw_inertia=vehicle.yaw_inertia * scale,
+        )
     speed = DEFAULT_DLC_SPEED if speed is None else float(speed)
     check_positive("speed", speed, "m/s")
     course = double_lane_change_course()
     duration = 2.0 * straight_time + course.course_length / speed
     n = int(round(duration / dt))
     track = float(np.max(np.asarray(vehicle.track_width)))
-    left, right = two_track_belgian_paving(speed * duration + 10.0, track, seed=seed)
+    if road == "iso8608":
+        left, right = two_track_iso8608(road_class, speed * duration + 10.0, track, seed=seed)
+    else:
+        left, right = two_track_belgian_paving(speed * duration + 10.0, track, seed=seed)
     excitation = road_excitation(
         vehicle,
         dt,
@@ -1078,7 +1114,8 @@ def full_vehicle_scenario(
         course=course,
         speed=speed,
         straight_time=straight_time,
-        road="belgian-paving",
+        road=road,
+        road_class=road_class if road == "iso8608" else None,
     )
 
 
@@ -1346,6 +1383,7 @@ __all__ = [
     "ControllerParameters",
     "ControllerState",
     "DEFAULT_DESIGN",
+    "FULL_VEHICLE_ROADS",
     "FullVehicleScenario",
     "GAIN_SCALES",
     "LATERAL_ACCELEROMETERS",

@@ -533,3 +533,33 @@ def test_full_vehicle_switching_closes_every_valve_3_on_the_drivers_steer():
     assert np.all(valves[:, 2, t < crossing] == 1.0)
     for c in closed:  # 0 -> 90 % closed in tau ln 10 = 92 ms, plus the detection
         assert crossing < c <= crossing + 0.04 * math.log(10) + 3 * dt, (crossing, closed)
+
+
+def test_full_vehicle_scenario_roads_and_loads():
+    # the default road is the roll plane's class C tracks (the same profile for the same seed); a load scales the
+    # body and its inertias with the accumulators charged at the preset's mass; a bad road is refused by name
+    from hpsjax.full_vehicle import defender_110
+    from hpsjax.road import enveloped, sample_wheel_paths, two_track_iso8608
+
+    preset, _ = defender_110()
+    sc = C.full_vehicle_scenario(dt=0.02, straight_time=1.0, seed=2, sprung_mass=2600.0)
+    assert (sc.road, sc.road_class) == ("iso8608", "C")
+    v = sc.vehicle
+    assert v.sprung_mass == 2600.0 and v.nominal_sprung_mass == preset.sprung_mass
+    for name in ("roll_inertia", "pitch_inertia", "yaw_inertia"):
+        assert getattr(v, name) == pytest.approx(getattr(preset, name) * 2600.0 / preset.sprung_mass)
+    paving = C.full_vehicle_scenario(dt=0.02, straight_time=1.0, seed=2, road="belgian-paving")
+    assert (paving.road, paving.road_class) == ("belgian-paving", None)
+    # the class C road is the roll plane's two-track profile of the same seed, enveloped, a wheelbase later behind
+    length = sc.speed * sc.duration + 10.0
+    tracks = [enveloped(x, 0.2) for x in two_track_iso8608("C", length, float(preset.track_width), seed=2)]
+    height, _ = sample_wheel_paths(*tracks, sc.speed, sc.dt, sc.n_steps, preset.wheelbase)
+    np.testing.assert_allclose(np.asarray(sc.excitation.road_height), np.asarray(height), rtol=0, atol=1e-15)
+    # ... and much smoother than the paving's D/E-boundary profile (past the 5 m start ramp)
+    used = sc.speed * 0.5 * sc.dt * np.arange(2 * sc.n_steps + 1) > 6.0
+    z_c, z_p = (np.asarray(x.excitation.road_height)[0, used] for x in (sc, paving))
+    assert np.std(z_p) > 2.0 * np.std(z_c)
+    with pytest.raises(ValueError, match="road"):
+        C.full_vehicle_scenario(dt=0.02, straight_time=1.0, road="cobbles")
+    with pytest.raises(ValueError, match="sprung_mass"):
+        C.full_vehicle_scenario(dt=0.02, straight_time=1.0, sprung_mass=-1.0)
