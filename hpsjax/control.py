@@ -216,6 +216,12 @@ class SwitchingRule:
         steering_gain: k_d on the steering channel a_delta, dimensionless (0: not used).
         steering_rate_gain: k_r on its rate, s (0: not used).
         sharpness: beta of the relaxed comparisons sigma(beta (x - x_0)/x_0) (dimensionless; only when relaxed).
+        release_time: t_r, s: the return to ride is a ramp of the mode from handling to ride over t_r (the valve
+            commands follow it; `switching_update`) instead of a step; the switch to handling stays a step.
+            Reopening valve 3 joins accumulator 2, trapped at the pressure at which it was closed, to accumulator
+            1: a step opening releases the difference (several bar after a lane change) as a jolt of the body; a
+            ramp lets it equalise through the throttled valve. 0: a step (needs a valve that can be commanded
+            part-open, a proportional or pulse-width-modulated one).
         relaxed: sigmoid comparisons (differentiable) instead of hard ones (static).
     """
 
@@ -226,6 +232,7 @@ class SwitchingRule:
     steering_gain: float = 0.0  # (-)
     steering_rate_gain: float = 0.0  # s
     sharpness: float = 100.0  # (-)
+    release_time: float = 0.0  # s
     relaxed: bool = _static(False)
 
     def replace(self, **changes) -> SwitchingRule:
@@ -304,6 +311,7 @@ class ControllerParameters:
             "switching.steering_rate_gain", self.switching.steering_rate_gain, "s", lower=0.0, lower_inclusive=True
         )
         check_positive("switching.sharpness", self.switching.sharpness, "(-)")
+        check_range("switching.release_time", self.switching.release_time, "s", lower=0.0, lower_inclusive=True)
         check_range(
             "steering_acceleration_gain",
             self.steering_acceleration_gain,
@@ -553,7 +561,9 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
         m' = 1 if e, else 0 if T' >= t_hold, else m,
 
     i.e. handling on an exceedance of the upper threshold, ride once s has stayed below the lower threshold for the
-    hold time; in between the mode is kept (hysteresis).
+    hold time; in between the mode is kept (hysteresis). With a release time t_r > 0 the mode falls at most dt/t_r
+    per step, m' <- max(m', m - dt/t_r): the return to ride is a ramp over t_r (kept where the rule holds the mode
+    part-way), the switch to handling a step (`SwitchingRule.release_time`).
 
     Relaxed rule (sharpness beta): the comparisons become sigmoids,
 
@@ -574,7 +584,7 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
         exceed = signal > rule.upper_threshold
         release = time_below >= rule.hold_time
         mode = jnp.where(exceed, 1.0, jnp.where(release, 0.0, handling_fraction))
-        return mode, time_below
+        return _release_ramp(mode, handling_fraction, rule, time_step), time_below
     beta = rule.sharpness
     below = 1.0 - _smooth_above(signal, rule.lower_threshold, beta)
     exceed = _smooth_above(signal, rule.upper_threshold, beta)
@@ -584,7 +594,14 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
 
     survival_ratio = jnp.exp(log_survival(time_below + time_step) - log_survival(time_below))
     mode = exceed + (1.0 - exceed) * (below * survival_ratio + 1.0 - below) * handling_fraction
-    return mode, below * (time_below + time_step)
+    return _release_ramp(mode, handling_fraction, rule, time_step), below * (time_below + time_step)
+
+
+def _release_ramp(mode, handling_fraction, rule: SwitchingRule, time_step):
+    """The mode falling at most dt/t_r per step (`SwitchingRule.release_time`; t_r = 0: unchanged)."""
+    t_r = jnp.asarray(rule.release_time, dtype=float)
+    ramped = jnp.maximum(mode, handling_fraction - time_step / jnp.where(t_r > 0, t_r, 1.0))
+    return jnp.where(t_r > 0, ramped, mode)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -1279,6 +1296,7 @@ def rule_json(rule: SwitchingRule) -> dict:
         "steering_gain": float(rule.steering_gain),
         "steering_rate_gain_s": float(rule.steering_rate_gain),
         "sharpness": float(rule.sharpness),
+        "release_time_s": float(rule.release_time),
     }
 
 
@@ -1293,6 +1311,7 @@ def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRu
         steering_gain=data.get("steering_gain", 0.0),
         steering_rate_gain=data.get("steering_rate_gain_s", 0.0),
         sharpness=data.get("sharpness", base.sharpness),
+        release_time=data.get("release_time_s", base.release_time),
     )
 
 

@@ -143,6 +143,27 @@ def test_hard_rule_hysteresis_and_hold_on_a_hand_made_signal():
     assert modes == [0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0]
 
 
+@pytest.mark.parametrize("relaxed", [False, True])
+def test_release_ramp_returns_to_ride_linearly_and_switches_to_handling_at_once(relaxed):
+    # release time t_r: the mode falls dt/t_r per step once released, is held part-way where the timer resets,
+    # and an exceedance is still a step to handling (the relaxed rule the same, to its sigmoids' rounding)
+    dt, t_r = 2e-3, 8e-3
+    rule = C.SwitchingRule(
+        upper_threshold=1.0, lower_threshold=0.5, hold_time=0.004, release_time=t_r, relaxed=relaxed, sharpness=1e4
+    )
+    signal = [1.2] + [0.2] * 3 + [0.7] * 2 + [0.2] * 5 + [1.2]
+    mode, timer, modes = jnp.zeros(()), jnp.zeros(()), []
+    for x in signal:
+        mode, timer = C.switching_update(jnp.asarray(x), mode, timer, rule, dt)
+        modes.append(float(mode))
+    # released 2 steps (4 ms) below: 0.75, held at 0.75 while 0.7 resets the timer, released again after 2 steps
+    expected = [1, 1, 0.75, 0.5, 0.5, 0.5, 0.5, 0.25, 0, 0, 0, 1]
+    np.testing.assert_allclose(modes, expected, atol=1e-6 if relaxed else 0)
+    assert C.rule_from_json(C.rule_json(rule)).release_time == t_r
+    with pytest.raises(ValueError, match="release_time"):
+        C.parameters(VEHICLE, dt, switching=C.SwitchingRule(release_time=-0.1))
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Valve lag
 
