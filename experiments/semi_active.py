@@ -121,6 +121,7 @@ LEVERS = {
     "+ valve 40 ms (0 -> 90 % in 92 ms)": dataclasses.replace(BASELINE, valve_time_constant=0.04),
     "+ quadratic valve law": dataclasses.replace(BASELINE, valve_law="quadratic"),
     "+ steering channel": dataclasses.replace(BASELINE, steering=True),
+    "+ release ramp (t_r 0, 0.3 or 0.6 s in the start grid)": dataclasses.replace(BASELINE, release_ramp=True),
     "all levers (final)": FINAL,
 }
 
