@@ -47,6 +47,7 @@ SLOW = (
     "tests/test_cli.py::test_levelled_single_accumulator_strut_round_trips_through_its_toml_table",
     "tests/test_cli.py::test_plot_without_matplotlib_fails_before_the_run_and_the_core_runs",
     "tests/test_control.py::test_controllers_jit_equal_eager_and_noise_is_reproducible",
+    "tests/test_control.py::test_full_vehicle_scenario_roads_and_loads",
     "tests/test_control.py::test_full_vehicle_switching_closes_every_valve_3_on_the_drivers_steer",
     "tests/test_control.py::test_gradients_of_the_scenario_score_match_central_differences",
     "tests/test_control.py::test_relaxed_switching_tends_to_the_hard_rule",
