@@ -9,9 +9,10 @@ acceleration follows it through a first-order lateral response (tau_y = 0.2 s,
 `hpsjax.control.LATERAL_RESPONSE_TIME_CONSTANT`).
 
 Full vehicle (`--vehicle full`; `hpsjax.control.full_vehicle_scenario`): `hpsjax.full_vehicle.defender_110()`
-on the Belgian paving proxy under its four wheels (rear a wheelbase behind), driven through the ISO 3888-1 course
-by the preview driver; the same controller on all four struts, the steering channel from the measured road-wheel
-angle (V^2 delta/L).
+on the roll plane's ISO 8608 tracks under its four wheels (rear a wheelbase behind; `--road belgian-paving` for the
+Belgian paving proxy, on which the soft setting rides on its end stops at 45 km/h), driven through the ISO 3888-1
+course by the preview driver; the same controller on all four struts, the steering channel from the measured
+road-wheel angle (V^2 delta/L), levelled struts.
 
 Ride: Wk-weighted RMS heave acceleration on the straight parts (outside the course); handling: RMS roll angle on
 the course. Every closed-loop controller sees the same noisy, filtered sensors (`hpsjax.control.SensorModel`: the
@@ -34,8 +35,10 @@ cases and the best one starts Adam (optax) on the relaxed (sigmoid) rule, with f
 simulation, over the upper threshold, the lower/upper ratio, the hold time, the roll-rate, steering and
 steering-rate gains, for J = mean over the training cases of 0.5 a_w/a_w,ride + 0.5 phi/phi_handling (each case
 normalised by its own passive settings; 1 = the ride setting's comfort and the handling setting's roll at once);
-the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rule). `strategies` reports the
-nominal case (first seed, 1200 kg; full vehicle: seed 1); `robustness` every case, in the order of `cases`.
+the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rule). The grid also tries release
+ramps t_r (`hpsjax.control.SwitchingRule.release_time`) of 0, 0.3 and 0.6 s, which Adam keeps. `strategies`
+reports the nominal case (first seed, 1200 kg; full vehicle: seed 1, 2400 kg); `robustness` every case, in the
+order of `cases`.
 
 `--levers` writes the one-at-a-time lever table instead (`levers`, roll plane): each lever alone on the baseline
 (50 ms linear valves, no steering channel), its rule re-optimised on the nominal case (`--steps`, default 3 there).
@@ -44,7 +47,8 @@ Passive compromise curve: constant valve openings blended between the settings, 
 (ride) to 0 (handling).
 
 Usage: python experiments/semi_active.py [--quick] [--json OUT] [--plot DIR] [--design JSON] [--road-class C]
-       [--vehicle roll-plane|full] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350] [--steps N] [--levers]
+       [--vehicle roll-plane|full] [--road iso8608|belgian-paving] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350]
+       [--steps N] [--levers]
 """
 
 from __future__ import annotations
