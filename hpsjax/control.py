@@ -216,6 +216,12 @@ class SwitchingRule:
         steering_gain: k_d on the steering channel a_delta, dimensionless (0: not used).
         steering_rate_gain: k_r on its rate, s (0: not used).
         sharpness: beta of the relaxed comparisons sigma(beta (x - x_0)/x_0) (dimensionless; only when relaxed).
+        release_time: t_r, s: the return to ride is a ramp of the mode from handling to ride over t_r (the valve
+            commands follow it; `switching_update`) instead of a step; the switch to handling stays a step.
+            Reopening valve 3 joins accumulator 2, trapped at the pressure at which it was closed, to accumulator
+            1: a step opening releases the difference (several bar after a lane change) as a jolt of the body; a
+            ramp lets it equalise through the throttled valve. 0: a step (needs a valve that can be commanded
+            part-open, a proportional or pulse-width-modulated one).
         relaxed: sigmoid comparisons (differentiable) instead of hard ones (static).
     """
 
@@ -226,6 +232,7 @@ class SwitchingRule:
     steering_gain: float = 0.0  # (-)
     steering_rate_gain: float = 0.0  # s
     sharpness: float = 100.0  # (-)
+    release_time: float = 0.0  # s
     relaxed: bool = _static(False)
 
     def replace(self, **changes) -> SwitchingRule:
@@ -304,6 +311,7 @@ class ControllerParameters:
             "switching.steering_rate_gain", self.switching.steering_rate_gain, "s", lower=0.0, lower_inclusive=True
         )
         check_positive("switching.sharpness", self.switching.sharpness, "(-)")
+        check_range("switching.release_time", self.switching.release_time, "s", lower=0.0, lower_inclusive=True)
         check_range(
             "steering_acceleration_gain",
             self.steering_acceleration_gain,
@@ -553,7 +561,9 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
         m' = 1 if e, else 0 if T' >= t_hold, else m,
 
     i.e. handling on an exceedance of the upper threshold, ride once s has stayed below the lower threshold for the
-    hold time; in between the mode is kept (hysteresis).
+    hold time; in between the mode is kept (hysteresis). With a release time t_r > 0 the mode falls at most dt/t_r
+    per step, m' <- max(m', m - dt/t_r): the return to ride is a ramp over t_r (kept where the rule holds the mode
+    part-way), the switch to handling a step (`SwitchingRule.release_time`).
 
     Relaxed rule (sharpness beta): the comparisons become sigmoids,
 
@@ -574,7 +584,7 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
         exceed = signal > rule.upper_threshold
         release = time_below >= rule.hold_time
         mode = jnp.where(exceed, 1.0, jnp.where(release, 0.0, handling_fraction))
-        return mode, time_below
+        return _release_ramp(mode, handling_fraction, rule, time_step), time_below
     beta = rule.sharpness
     below = 1.0 - _smooth_above(signal, rule.lower_threshold, beta)
     exceed = _smooth_above(signal, rule.upper_threshold, beta)
@@ -584,7 +594,14 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
 
     survival_ratio = jnp.exp(log_survival(time_below + time_step) - log_survival(time_below))
     mode = exceed + (1.0 - exceed) * (below * survival_ratio + 1.0 - below) * handling_fraction
-    return mode, below * (time_below + time_step)
+    return _release_ramp(mode, handling_fraction, rule, time_step), below * (time_below + time_step)
+
+
+def _release_ramp(mode, handling_fraction, rule: SwitchingRule, time_step):
+    """The mode falling at most dt/t_r per step (`SwitchingRule.release_time`; t_r = 0: unchanged)."""
+    t_r = jnp.asarray(rule.release_time, dtype=float)
+    ramped = jnp.maximum(mode, handling_fraction - time_step / jnp.where(t_r > 0, t_r, 1.0))
+    return jnp.where(t_r > 0, ramped, mode)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -993,7 +1010,9 @@ class FullVehicleScenario(_Windows):
         course: the cone course (`hpsjax.manoeuvre.double_lane_change_course`).
         speed: forward speed, m/s.
         straight_time: the straight part before the course entry and after its exit, s.
-        road: which road ("belgian-paving": `hpsjax.road.two_track_belgian_paving`, enveloped over 0.2 m).
+        road: which road: "iso8608" (`hpsjax.road.two_track_iso8608` of class `road_class`, the roll plane's) or
+            "belgian-paving" (`hpsjax.road.two_track_belgian_paving`); each track enveloped over the contact length.
+        road_class: the ISO 8608 class of the "iso8608" road (`None` for the Belgian paving).
     """
 
     vehicle: object
@@ -1004,6 +1023,7 @@ class FullVehicleScenario(_Windows):
     speed: float
     straight_time: float
     road: str
+    road_class: str | None = None
 
     @property
     def n_steps(self) -> int:
@@ -1015,6 +1035,10 @@ class FullVehicleScenario(_Windows):
         return self.straight_time, self.straight_time + self.course.course_length / self.speed
 
 
+#: Roads of `full_vehicle_scenario`.
+FULL_VEHICLE_ROADS = ("iso8608", "belgian-paving")
+
+
 def full_vehicle_scenario(
     *,
     dt: float = 1e-3,
@@ -1024,14 +1048,23 @@ def full_vehicle_scenario(
     vehicle=None,
     strut: Strut | None = None,
     contact_length: float = 0.2,
+    road: str = "iso8608",
+    road_class: str = "C",
+    sprung_mass: float | None = None,
 ) -> FullVehicleScenario:
     """The ride-and-handling scenario on the full vehicle (`FullVehicleScenario`).
 
     `hpsjax.full_vehicle.defender_110()` (vehicle and strut, unless given) drives at the lane change's speed
-    (default 45 km/h) over the Belgian paving proxy on its four wheel paths (`two_track_belgian_paving`, left and
-    right tracks, the rear wheels a wheelbase behind, each track enveloped over the tyre's contact length); the
-    preview driver (`hpsjax.driver.PreviewDriver`) steers it along the ISO 3888-1 course's centre line, which the
-    CG enters at `straight_time` and leaves `straight_time` before the end of the run.
+    (default 45 km/h) over two correlated wheel tracks, left and right, the rear wheels a wheelbase behind, each
+    track enveloped over the tyre's contact length; the preview driver (`hpsjax.driver.PreviewDriver`) steers it
+    along the ISO 3888-1 course's centre line, which the CG enters at `straight_time` and leaves `straight_time`
+    before the end of the run.
+
+    The road is by default the roll plane's (`scenario`): ISO 8608 class C (`two_track_iso8608`, the same tracks
+    for the same seed). On the Belgian paving proxy (`two_track_belgian_paving`, the D/E class boundary) at
+    45 km/h the soft ride setting of the default strut rides on its end stops for up to 64 % of a straight and its
+    wheels leave the ground up to 45 % of the time (docs/guide/semi-active.md), so that road scores end-stop
+    impacts, not the ride comfort the 4S4's ride setting is for; it stays available as `road="belgian-paving"`.
 
     Args:
         dt: step, s.
@@ -1041,6 +1074,11 @@ def full_vehicle_scenario(
         vehicle: the `FullVehicle` (default the preset's).
         strut: its strut (default the preset's).
         contact_length: the tyre's enveloping length, m.
+        road: "iso8608" or "belgian-paving" (`FULL_VEHICLE_ROADS`).
+        road_class: ISO 8608 class of the "iso8608" road ("C": average-to-poor).
+        sprung_mass: the whole body's sprung mass in kg, with the accumulators charged at the vehicle's own
+            (nominal) mass and the three body inertias scaled in proportion (the payload distributed like the
+            body); `None`: nominal. Give a levelled strut (`Strut.levelling`) to keep the nominal ride height.
     """
     from hpsjax.driver import PreviewDriver
     from hpsjax.full_vehicle import defender_110, road_excitation
@@ -1049,16 +1087,31 @@ def full_vehicle_scenario(
 
     check_positive("dt", dt, "s")
     check_positive("straight_time", straight_time, "s")
+    check_choice("road", road, FULL_VEHICLE_ROADS)
     preset_vehicle, preset_strut = defender_110()
     vehicle = preset_vehicle if vehicle is None else vehicle
     strut = preset_strut if strut is None else strut
+    if sprung_mass is not None:
+        check_positive("sprung_mass", sprung_mass, "kg")
+        nominal = vehicle.sprung_mass if vehicle.nominal_sprung_mass is None else vehicle.nominal_sprung_mass
+        scale = float(sprung_mass) / float(vehicle.sprung_mass)
+        vehicle = vehicle.replace(
+            sprung_mass=float(sprung_mass),
+            nominal_sprung_mass=nominal,
+            roll_inertia=vehicle.roll_inertia * scale,
+            pitch_inertia=vehicle.pitch_inertia * scale,
+            yaw_inertia=vehicle.yaw_inertia * scale,
+        )
     speed = DEFAULT_DLC_SPEED if speed is None else float(speed)
     check_positive("speed", speed, "m/s")
     course = double_lane_change_course()
     duration = 2.0 * straight_time + course.course_length / speed
     n = int(round(duration / dt))
     track = float(np.max(np.asarray(vehicle.track_width)))
-    left, right = two_track_belgian_paving(speed * duration + 10.0, track, seed=seed)
+    if road == "iso8608":
+        left, right = two_track_iso8608(road_class, speed * duration + 10.0, track, seed=seed)
+    else:
+        left, right = two_track_belgian_paving(speed * duration + 10.0, track, seed=seed)
     excitation = road_excitation(
         vehicle,
         dt,
@@ -1078,7 +1131,8 @@ def full_vehicle_scenario(
         course=course,
         speed=speed,
         straight_time=straight_time,
-        road="belgian-paving",
+        road=road,
+        road_class=road_class if road == "iso8608" else None,
     )
 
 
@@ -1242,6 +1296,7 @@ def rule_json(rule: SwitchingRule) -> dict:
         "steering_gain": float(rule.steering_gain),
         "steering_rate_gain_s": float(rule.steering_rate_gain),
         "sharpness": float(rule.sharpness),
+        "release_time_s": float(rule.release_time),
     }
 
 
@@ -1256,6 +1311,7 @@ def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRu
         steering_gain=data.get("steering_gain", 0.0),
         steering_rate_gain=data.get("steering_rate_gain_s", 0.0),
         sharpness=data.get("sharpness", base.sharpness),
+        release_time=data.get("release_time_s", base.release_time),
     )
 
 
@@ -1346,6 +1402,7 @@ __all__ = [
     "ControllerParameters",
     "ControllerState",
     "DEFAULT_DESIGN",
+    "FULL_VEHICLE_ROADS",
     "FullVehicleScenario",
     "GAIN_SCALES",
     "LATERAL_ACCELEROMETERS",
