@@ -367,20 +367,24 @@ def _check_fast_modes(setup: Setup, dt: float) -> None:
         )
 
 
-FLAT = True
-
-
 class _StateLayout:
-    """The integrated state as a tuple of scalars (per load), and the way back to a `VehicleState`.
+    """The integrated state, and the way back to a `VehicleState`: a tuple of per-load scalars, or one flat vector.
 
-    Each scalar is one element of one `VehicleState` leaf; under `vmap` it becomes one contiguous (batch,) array,
-    so every RK4 stage sum and every right-hand-side operation is a vector loop over the batch (a flat (batch, n)
-    state would be read and written with a stride of n). States whose derivative is exactly zero are frozen at
-    their initial value and left out of the tuple: the valve openings of the passive strut (its commands equal
-    the initial openings) and accumulator 2 of the one-accumulator topology.
+    Each scalar is one element of one `VehicleState` leaf. States whose derivative is exactly zero are frozen at
+    their initial value and left out: the valve openings of the passive strut (its commands equal the initial
+    openings) and accumulator 2 of the one-accumulator topology.
+
+    - Tuple (`flat=False`, the quarter car and the roll plane, 6-12 scalars): under `vmap` each scalar is one
+      contiguous (batch,) array, so every RK4 stage sum and every right-hand-side operation is a vector loop over
+      the batch (measured faster than a flat (batch, n) state: docs/PERFORMANCE_NOTES.md).
+    - Flat (`flat=True`, the full vehicle, 48 scalars): one (n,) vector. Rebuilding the (4,), (4, 2) and (4, 3)
+      leaves from 48 separate scalars at every stage was 15 % of the full vehicle's kernel time (a concatenation
+      per stage) and doubled its compile time; measured alternately in one process (64 loads x 2,000 steps, one
+      device): forward CPU time 0.33 against 0.39-0.40 s, forward compile 4.9 against 10.3 s, `jit(grad)`
+      compile 32 s against 103 s, results equal to 4e-15 (docs/performance.md).
     """
 
-    def __init__(self, y0: VehicleState, frozen: VehicleState):
+    def __init__(self, y0: VehicleState, frozen: VehicleState, flat: bool = False):
         fields = type(y0)._fields  # VehicleState or FullVehicleState
         self.dynamic = [
             (name, i) for name, mask in zip(fields, frozen) for i in range(int(np.size(mask))) if not np.ravel(mask)[i]
@@ -388,18 +392,21 @@ class _StateLayout:
         self.slot = {key: j for j, key in enumerate(self.dynamic)}
         self._y0_flat, self._unravel = jax.flatten_util.ravel_pytree(y0)
         self._keys = [(name, i) for name, leaf in zip(fields, y0) for i in range(int(np.size(leaf)))]
+        self.flat = flat
+        # the flat layout's gathers: the dynamic elements of the raveled state, and each raveled element's slot
+        self._take = np.asarray([self._keys.index(key) for key in self.dynamic], dtype=int)
+        self._slot_of = np.asarray([self.slot.get(key, 0) for key in self._keys], dtype=int)
+        self._frozen = np.asarray([key not in self.slot for key in self._keys])
 
-    def pack(self, y: VehicleState) -> tuple:
-        if FLAT and isinstance(y, full_vehicle.FullVehicleState):
-            flat = jax.flatten_util.ravel_pytree(y)[0]
-            return flat[np.asarray([self._keys.index(k) for k in self.dynamic])]
+    def pack(self, y: VehicleState) -> tuple | jax.Array:
+        if self.flat:
+            return jax.flatten_util.ravel_pytree(y)[0][self._take]
         return tuple(jnp.ravel(getattr(y, name))[i] for name, i in self.dynamic)
 
-    def unpack(self, scalars: tuple) -> VehicleState:
-        if not isinstance(scalars, tuple):
-            index = np.asarray([self.slot.get(k, -1) for k in self._keys])
-            frozen = np.asarray([k not in self.slot for k in self._keys])
-            return self._unravel(jnp.where(frozen, self._y0_flat, scalars[np.maximum(index, 0)]))
+    def unpack(self, state: tuple | jax.Array) -> VehicleState:
+        if self.flat:
+            return self._unravel(jnp.where(self._frozen, self._y0_flat, state[self._slot_of]))
+        scalars = state
         # one stack of all elements and `ravel_pytree`'s unravel: measured faster than stacking leaf by leaf (XLA
         # simplifies the slices of the stack; leaf-wise stacks leave more copies in the JVP)
         return self._unravel(
@@ -438,7 +445,8 @@ def _simulate(
 ):
     setup = make_setup(vehicle, strut, excitation)
     y0 = initial_state(setup)
-    layout = _StateLayout(y0, _frozen_states(y0, strut, controller is passive_controller))
+    frozen = _frozen_states(y0, strut, controller is passive_controller)
+    layout = _StateLayout(y0, frozen, flat=isinstance(setup, FullSetup))
 
     def step(carry, xs):
         y_t, c_state = carry
