@@ -705,8 +705,11 @@ def grad16_benchmark(batch: int, steps: int, repeats: int = 3, progress=print) -
     return out
 
 
-#: The checkpointing schedule of the full vehicle's reverse-mode gradient (`simulate(..., checkpoint=...)`).
-FULL_VEHICLE_CHECKPOINT = REVERSE_CHECKPOINT
+#: The checkpointing schedule of the full vehicle's reverse-mode gradient (`simulate(..., checkpoint=...)`): one
+#: state per step ("steps"), not the two-level schedule: at 64 loads x 10,000 steps its 48-float states take
+#: 0.25 GB, and it has one copy of the step fewer to compile and no extra forward pass (one device, alternating:
+#: compile 23.4 against 25.7 s CPU, run 12.4 against 14.8 s CPU, gradients equal to 3e-14; docs/performance.md).
+FULL_VEHICLE_CHECKPOINT = "steps"
 
 
 def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print) -> dict:
