@@ -104,9 +104,7 @@ def test_sharded_vmap_equals_vmap_and_unpads():
         "np.testing.assert_array_equal(out['sq'], x**2)\n"
         "print('ok')\n"
     )
-    out = _configure_in_child(code, "--xla_force_host_platform_device_count=3")
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok"
+    _child_prints_ok(code, "--xla_force_host_platform_device_count=3")
 
 
 def test_batch_map_splits_the_wk_weighting_over_the_devices():
@@ -138,7 +136,11 @@ def test_batch_map_splits_the_wk_weighting_over_the_devices():
         "    raise AssertionError('an odd batch was accepted')\n"
         "print('ok')\n"
     )
-    out = _configure_in_child(code, "--xla_force_host_platform_device_count=2")
+    _child_prints_ok(code, "--xla_force_host_platform_device_count=2")
+
+
+def _child_prints_ok(code: str, xla_flags: str | None) -> None:
+    out = _configure_in_child(code, xla_flags)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
 
@@ -173,9 +175,7 @@ def test_configure_cpu_defaults_compile_arctan_correctly():
         "np.testing.assert_allclose(jax.jit(jax.vmap(jnp.arctan))(jnp.asarray(x)), np.arctan(x), rtol=1e-14)\n"
         "print('ok')\n"
     )
-    out = _configure_in_child(code, None)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok"
+    _child_prints_ok(code, None)
 
 
 def test_configure_cpu_keeps_the_users_flags():
