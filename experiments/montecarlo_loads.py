@@ -23,7 +23,7 @@ import sys
 import time
 
 if __name__ == "__main__":
-    # one XLA host device per core and 512-bit vectors, unless XLA_FLAGS already says otherwise
+    # one XLA host device per core, unless XLA_FLAGS already says otherwise
     from hpsjax.parallel import configure_cpu
 
     configure_cpu()
