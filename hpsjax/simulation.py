@@ -393,19 +393,37 @@ class _StateLayout:
         self._y0_flat, self._unravel = jax.flatten_util.ravel_pytree(y0)
         self._keys = [(name, i) for name, leaf in zip(fields, y0) for i in range(int(np.size(leaf)))]
         self.flat = flat
-        # the flat layout's gathers: the dynamic elements of the raveled state, and each raveled element's slot
-        self._take = np.asarray([self._keys.index(key) for key in self.dynamic], dtype=int)
-        self._slot_of = np.asarray([self.slot.get(key, 0) for key in self._keys], dtype=int)
-        self._frozen = np.asarray([key not in self.slot for key in self._keys])
+        self._y0 = y0
+        # the flat layout's pieces: per leaf, runs of consecutive elements that are either all integrated (a slice
+        # of the flat state) or all frozen. Slices and concatenations fuse with their neighbours; index arrays
+        # (gathers) did not, and cost 17 % of the full vehicle's step at 1024 loads (docs/PERFORMANCE_NOTES.md)
+        self._runs = {
+            name: _runs([self.slot.get((name, i)) for i in range(int(np.size(leaf)))]) for name, leaf in zip(fields, y0)
+        }
 
     def pack(self, y: VehicleState) -> tuple | jax.Array:
         if self.flat:
-            return jax.flatten_util.ravel_pytree(y)[0][self._take]
+            pieces = [
+                jnp.ravel(jnp.asarray(leaf, dtype=float))[start:stop]
+                for name, leaf in zip(type(y)._fields, y)
+                for start, stop, slot in self._runs[name]
+                if slot is not None
+            ]
+            return jnp.concatenate(pieces)
         return tuple(jnp.ravel(getattr(y, name))[i] for name, i in self.dynamic)
 
     def unpack(self, state: tuple | jax.Array) -> VehicleState:
         if self.flat:
-            return self._unravel(jnp.where(self._frozen, self._y0_flat, state[self._slot_of]))
+            leaves = []
+            for name, leaf0 in zip(type(self._y0)._fields, self._y0):
+                flat0 = jnp.ravel(jnp.asarray(leaf0, dtype=float))
+                pieces = [
+                    flat0[start:stop] if slot is None else state[slot : slot + stop - start]
+                    for start, stop, slot in self._runs[name]
+                ]
+                leaf = pieces[0] if len(pieces) == 1 else jnp.concatenate(pieces)
+                leaves.append(leaf.reshape(np.shape(leaf0)))
+            return type(self._y0)(*leaves)
         scalars = state
         # one stack of all elements and `ravel_pytree`'s unravel: measured faster than stacking leaf by leaf (XLA
         # simplifies the slices of the stack; leaf-wise stacks leave more copies in the JVP)
@@ -414,6 +432,22 @@ class _StateLayout:
                 [scalars[self.slot[key]] if key in self.slot else self._y0_flat[j] for j, key in enumerate(self._keys)]
             )
         )
+
+
+def _runs(slots: list) -> list[tuple[int, int, int | None]]:
+    """(start, stop, first slot) of each run of a leaf's elements that are consecutive in the flat state, or
+    (start, stop, None) of a run of frozen elements."""
+    runs = []
+    for i, slot in enumerate(slots):
+        if runs:
+            start, stop, first = runs[-1]
+            if (slot is None and first is None) or (
+                slot is not None and first is not None and slot == first + (stop - start)
+            ):
+                runs[-1] = (start, i + 1, first)
+                continue
+        runs.append((i, i + 1, slot))
+    return runs
 
 
 def _frozen_states(y0: VehicleState, strut: Strut, passive: bool) -> VehicleState:

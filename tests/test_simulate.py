@@ -562,3 +562,29 @@ def test_levelling_keeps_the_nominal_ride_height(levelling):
         assert offset > 0.01
         assert abs(offset * Strut().piston_area - (v_nominal - float(np.sum(setup.charge.static_volumes[0])))) < 1e-12
     assert abs(p - (101325.0 + 700.0 * GRAVITY / Strut().piston_area)) < 1e-6
+
+
+@pytest.mark.parametrize("flat", [False, True])
+def test_state_layout_round_trip_with_frozen_elements(flat):
+    """`_StateLayout` packs the integrated elements only and unpacks them beside the frozen initial values, for
+    frozen whole leaves and frozen elements inside a leaf (accumulator 2 of a one-accumulator corner)."""
+    from hpsjax import full_vehicle as fv
+
+    rng = np.random.default_rng(11)
+    y0 = fv.FullVehicleState(*(rng.normal(size=shape) for shape in _full_vehicle_state_shapes()))
+    frozen = jax.tree_util.tree_map(lambda leaf: np.zeros(np.shape(leaf), bool), y0)
+    second = np.zeros((4, 2), bool)
+    second[..., 1] = True
+    frozen = frozen._replace(valves=np.ones((4, 3), bool), gas_volume=second, gas_temperature=second)
+    layout = sim._StateLayout(y0, frozen, flat=flat)
+    y1 = fv.FullVehicleState(*(rng.normal(size=np.shape(leaf)) for leaf in y0))
+    packed = layout.pack(y1)
+    assert np.size(ravel_pytree(packed)[0]) == 53 - 12 - 8
+    back = layout.unpack(packed)
+    for name, got, moved, initial, mask in zip(y0._fields, back, y1, y0, frozen):
+        expected = np.where(mask, initial, moved)
+        np.testing.assert_array_equal(np.asarray(got), expected, err_msg=name)
+
+
+def _full_vehicle_state_shapes():
+    return [(3,), (3,), (4,), (4,), (4, 2), (4, 2), (4, 3), (3,), (2,), (4,), (), ()]
