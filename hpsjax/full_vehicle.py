@@ -62,6 +62,7 @@ energy balance, SciPy Radau on the same equations written separately, finite-dif
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, NamedTuple
 
 import jax
@@ -80,6 +81,12 @@ _SIDE = np.array([1.0, -1.0, 1.0, -1.0])  # +1 left, -1 right
 # generalised velocities u = (w, p, q, v, r, w_u FL, FR, RL, RR)
 _W, _P, _Q, _V, _R = range(5)
 _N_U = 9
+# the columns of the kinematic matrices that `FullVehicle.kinematics` can make non-zero (their structure): the
+# strut and the contact rows hold heave, roll and pitch, or roll, lateral and yaw, and the unsprung coordinates of
+# their axle; the longitudinal rows only the yaw rate
+_STRUT_COLUMNS = (_W, _P, _Q, 5, 6, 7, 8)
+_CONTACT_COLUMNS = (_P, _V, _R, 5, 6, 7, 8)
+_LONGITUDINAL_COLUMNS = (_R,)
 
 
 def _pair(value):
@@ -482,6 +489,45 @@ def _corner_strut(s: Strut, ch: Charge, valves, gas_volume, gas_temperature, com
     return strut_force, end_stop, pc, gas_pressure, volume_rate, temperature_rate, hydraulic_loss, heat_flow
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
+def _matvec(matrix, vector, columns=None):
+    """matrix @ vector for the full vehicle's small matrices, written as a sum over the columns.
+
+    As `dot_general`s under `vmap` the (4, 9) and (9, 9) products of one load's vectors were separate library
+    calls (YNNPACK), and as broadcast products with a sum they were reductions: either way a kernel each, with
+    its operands in memory. The sum of columns is elementwise and fuses with its producers and consumers
+    (docs/PERFORMANCE_NOTES.md). `columns`: those that can be non-zero (the others are skipped), default all.
+    The derivative is the same product as `dot`s (`_matvec_jvp`).
+    """
+    columns = range(matrix.shape[1]) if columns is None else columns
+    # lax.index_in_dim, not matrix[:, j]: jnp's indexing is slow to trace, and the step is traced several times
+    column, element = jax.lax.index_in_dim, jax.lax.index_in_dim
+    return sum(column(matrix, j, 1, False) * element(vector, j, 0, False) for j in columns)
+
+
+@_matvec.defjvp
+def _matvec_jvp(columns, primals, tangents):
+    # the tangents (and in reverse mode their transposes) as `dot`s: differentiating the column sums gave a
+    # slice, a product and a pad per column, which made the full vehicle's `jit(grad)` take 30 % longer to compile
+    matrix, vector = primals
+    d_matrix, d_vector = tangents
+    return _matvec(matrix, vector, columns), matrix @ d_vector + d_matrix @ vector
+
+
+@jax.custom_jvp
+def _rmatvec(matrix, vector):
+    """matrix.T @ vector in the form of `_matvec` (a sum over the rows; its derivative as `dot`s)."""
+    take = jax.lax.index_in_dim
+    return sum(take(matrix, i, 0, False) * take(vector, i, 0, False) for i in range(matrix.shape[0]))
+
+
+@_rmatvec.defjvp
+def _rmatvec_jvp(primals, tangents):
+    matrix, vector = primals
+    d_matrix, d_vector = tangents
+    return _rmatvec(matrix, vector), matrix.T @ d_vector + d_matrix.T @ vector
+
+
 def _velocity(y: FullVehicleState):
     return jnp.concatenate([y.body_velocity, y.planar_velocity, y.unsprung_velocity])
 
@@ -492,8 +538,8 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
     speed, speed_rate = forward_speed(setup.speed, y.time)
     u = _velocity(y)
     position = jnp.concatenate([y.body_position, jnp.zeros(2), y.unsprung_position])
-    compression = setup.strut_matrix @ position
-    compression_rate = setup.strut_matrix @ u
+    compression = _matvec(setup.strut_matrix, position, _STRUT_COLUMNS)
+    compression_rate = _matvec(setup.strut_matrix, u, _STRUT_COLUMNS)
     (strut_force, end_stop, pc, gas_pressure, volume_rate, temperature_rate, hydraulic_loss, heat_flow) = jax.vmap(
         _corner_strut
     )(setup.corner_strut, setup.charge, y.valves, y.gas_volume, y.gas_temperature, compression, compression_rate)
@@ -514,10 +560,12 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
         driver_rate = state_rate(
             setup.driver, y.driver_steering, setup.path, x_e, y_e, yaw, lateral_velocity, yaw_rate, speed
         )
-    wheel_steer = jnp.stack([steer, steer, jnp.zeros_like(steer), jnp.zeros_like(steer)])
-    cos_d, sin_d = jnp.cos(wheel_steer), jnp.sin(wheel_steer)
-    contact_lateral = setup.contact_matrix @ u
-    contact_forward = speed + setup.longitudinal_matrix @ u
+    # the front wheels share one angle and the rear ones are not steered: two transcendentals, not eight
+    cos_steer, sin_steer = jnp.cos(steer), jnp.sin(steer)
+    cos_d = jnp.stack([cos_steer, cos_steer, jnp.ones_like(steer), jnp.ones_like(steer)])
+    sin_d = jnp.stack([sin_steer, sin_steer, jnp.zeros_like(steer), jnp.zeros_like(steer)])
+    contact_lateral = _matvec(setup.contact_matrix, u, _CONTACT_COLUMNS)
+    contact_forward = speed + _matvec(setup.longitudinal_matrix, u, _LONGITUDINAL_COLUMNS)
     wheel_forward = contact_forward * cos_d + contact_lateral * sin_d
     wheel_lateral = -contact_forward * sin_d + contact_lateral * cos_d
     slip_rate = slip_angle_rate(y.slip_angle, wheel_lateral, wheel_forward, v.tyre.relaxation_length)
@@ -531,15 +579,15 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
     phi = y.body_position[1]
     transport = speed * yaw_rate
     generalised = (
-        -setup.strut_matrix.T @ strut_force
-        + setup.contact_matrix.T @ force_y
-        + setup.longitudinal_matrix.T @ force_x
-        - transport * (setup.unsprung_lateral_matrix.T @ m_u)
+        -_rmatvec(setup.strut_matrix, strut_force)
+        + _rmatvec(setup.contact_matrix, force_y)
+        + _rmatvec(setup.longitudinal_matrix, force_x)
+        - transport * _rmatvec(setup.unsprung_lateral_matrix, m_u)
     )
     generalised = generalised.at[5:].add(tyre_force - m_u * GRAVITY)
     generalised = generalised.at[_W].add(-m_s * GRAVITY).at[_V].add(-transport * m_s)
     generalised = generalised.at[_P].add(m_s * GRAVITY * h_axis * jnp.sin(phi))
-    acceleration = setup.inverse_mass @ generalised
+    acceleration = _matvec(setup.inverse_mass, generalised)
 
     planar_rate = jnp.stack(
         [
@@ -564,7 +612,9 @@ def derivatives(setup: FullSetup, y: FullVehicleState, road_height, road_rate, s
         jnp.ones_like(y.time),
     )
 
-    lateral_momentum = m_s * lateral_velocity + jnp.sum(m_u * (setup.unsprung_lateral_matrix @ u))
+    lateral_momentum = m_s * lateral_velocity + jnp.sum(
+        m_u * _matvec(setup.unsprung_lateral_matrix, u, _CONTACT_COLUMNS)
+    )
     drive_force = (m_s + jnp.sum(m_u)) * speed_rate - yaw_rate * lateral_momentum - jnp.sum(force_x)
     tyre_loss = jnp.where(tyre_force > 0, c_t * (road_rate - y.unsprung_velocity) ** 2, 0.0)
     outputs = {

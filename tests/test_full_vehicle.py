@@ -88,6 +88,44 @@ def test_kinematic_matrices_against_rigid_body_rotation():
     )
 
 
+def test_kinematic_matrices_vanish_outside_their_declared_columns():
+    """`derivatives` multiplies the kinematic matrices by their possibly non-zero columns only: every other
+    column is zero for any geometry (here one with every length distinct and non-zero)."""
+    v = decoupled_vehicle(
+        strut_spacing=(1.1, 1.2), roll_centre_height=(0.35, 0.5), track_width=(1.49, 1.53), wheel_centre_height=0.41
+    )
+    strut_matrix, contact, longitudinal = (np.asarray(m) for m in v.kinematics())
+    lateral = np.asarray(v.unsprung_lateral_matrix())
+    for matrix, columns in (
+        (strut_matrix, fv._STRUT_COLUMNS),
+        (contact, fv._CONTACT_COLUMNS),
+        (lateral, fv._CONTACT_COLUMNS),
+        (longitudinal, fv._LONGITUDINAL_COLUMNS),
+    ):
+        others = [j for j in range(matrix.shape[1]) if j not in columns]
+        assert np.all(matrix[:, others] == 0.0)
+        assert np.all(np.any(matrix[:, list(columns)] != 0.0, axis=0))  # and each declared column is used
+
+
+def test_column_sum_products_and_their_derivatives_equal_matrix_products():
+    """`_matvec`/`_rmatvec` (column sums, with `dot` tangents) against `@`, values and both modes' derivatives."""
+    rng = np.random.default_rng(3)
+    matrix, vector, rows = rng.normal(size=(4, 9)), rng.normal(size=9), rng.normal(size=4)
+    np.testing.assert_allclose(fv._matvec(matrix, vector), matrix @ vector, rtol=1e-14)
+    np.testing.assert_allclose(fv._rmatvec(matrix, rows), matrix.T @ rows, rtol=1e-14)
+    cotangent = rng.normal(size=4)
+    for fn, reference in (
+        (lambda m, x: cotangent @ fv._matvec(m, x), lambda m, x: cotangent @ (m @ x)),
+        (lambda m, x: vector @ fv._rmatvec(m, x[:4]), lambda m, x: vector @ (m.T @ x[:4])),
+    ):
+        for got, want in zip(jax.grad(fn, (0, 1))(matrix, vector), jax.grad(reference, (0, 1))(matrix, vector)):
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+        tangent = (rng.normal(size=(4, 9)), rng.normal(size=9))
+        np.testing.assert_allclose(
+            jax.jvp(fn, (matrix, vector), tangent)[1], jax.jvp(reference, (matrix, vector), tangent)[1], rtol=1e-13
+        )
+
+
 def test_planar_kinematics_large_yaw():
     """The earth-frame rates of the CG are not linearised in the yaw angle: at psi = 2.5 rad with lateral
     velocity v, (X', Y') = (U cos psi - v sin psi, U sin psi + v cos psi), psi' = r."""
