@@ -505,13 +505,25 @@ def _matvec(matrix, vector, columns=None):
     return sum(column(matrix, j, 1, False) * element(vector, j, 0, False) for j in columns)
 
 
-@_matvec.defjvp
+def _product_tangent(out, d_vector, d_matrix, vector_term, matrix_term):
+    """The tangent of a product from its nonzero parts: symbolic zeros (an undifferentiated matrix, e.g. the
+    kinematics when only strut parameters are design variables) add no `dot`."""
+    terms = [
+        term(d)
+        for d, term in ((d_vector, vector_term), (d_matrix, matrix_term))
+        if not isinstance(d, jax.custom_derivatives.SymbolicZero)
+    ]
+    return sum(terms) if terms else jnp.zeros_like(out)
+
+
+@functools.partial(_matvec.defjvp, symbolic_zeros=True)
 def _matvec_jvp(columns, primals, tangents):
     # the tangents (and in reverse mode their transposes) as `dot`s: differentiating the column sums gave a
     # slice, a product and a pad per column, which made the full vehicle's `jit(grad)` take 30 % longer to compile
     matrix, vector = primals
     d_matrix, d_vector = tangents
-    return _matvec(matrix, vector, columns), matrix @ d_vector + d_matrix @ vector
+    out = _matvec(matrix, vector, columns)
+    return out, _product_tangent(out, d_vector, d_matrix, lambda d: matrix @ d, lambda d: d @ vector)
 
 
 @jax.custom_jvp
@@ -521,11 +533,12 @@ def _rmatvec(matrix, vector):
     return sum(take(matrix, i, 0, False) * take(vector, i, 0, False) for i in range(matrix.shape[0]))
 
 
-@_rmatvec.defjvp
+@functools.partial(_rmatvec.defjvp, symbolic_zeros=True)
 def _rmatvec_jvp(primals, tangents):
     matrix, vector = primals
     d_matrix, d_vector = tangents
-    return _rmatvec(matrix, vector), matrix.T @ d_vector + d_matrix.T @ vector
+    out = _rmatvec(matrix, vector)
+    return out, _product_tangent(out, d_vector, d_matrix, lambda d: matrix.T @ d, lambda d: d.T @ vector)
 
 
 def _velocity(y: FullVehicleState):

@@ -124,6 +124,9 @@ def test_column_sum_products_and_their_derivatives_equal_matrix_products():
         np.testing.assert_allclose(
             jax.jvp(fn, (matrix, vector), tangent)[1], jax.jvp(reference, (matrix, vector), tangent)[1], rtol=1e-13
         )
+        # one argument differentiated: the other's tangent is a symbolic zero
+        np.testing.assert_allclose(jax.grad(fn, 1)(matrix, vector), jax.grad(reference, 1)(matrix, vector), rtol=1e-13)
+        np.testing.assert_allclose(jax.grad(fn, 0)(matrix, vector), jax.grad(reference, 0)(matrix, vector), rtol=1e-13)
 
 
 def test_planar_kinematics_large_yaw():
