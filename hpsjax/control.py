@@ -116,6 +116,9 @@ def _static(default):
 #: Choices of `SensorModel.lateral_accelerometer`.
 LATERAL_ACCELEROMETERS = ("body-fixed", "path")
 
+#: Choices of `SwitchingRule.hold`: how the release timer counts the time below the lower threshold.
+HOLD_MODES = ("continuous", "cumulative")
+
 #: Time constant tau_y of the first-order lateral response a_y = a_delta/(1 + tau_y s) of the scenario's vehicle to
 #: its steering, s. A linear bicycle model of a Defender 110-like vehicle at 45 km/h (2700 kg, I_z = 4200 kg m^2,
 #: CG 1.45 m behind the front axle of 2.794 m, cornering stiffness 90/110 kN/rad front/rear, 0.5 m tyre relaxation
@@ -222,6 +225,16 @@ class SwitchingRule:
             1: a step opening releases the difference (several bar after a lane change) as a jolt of the body; a
             ramp lets it equalise through the throttled valve. 0: a step (needs a valve that can be commanded
             part-open, a proportional or pulse-width-modulated one).
+        damping_release_time: t_d, s: the bypass valves (damping) follow the mode with their own release ramp,
+            d' = max(m', d - dt/t_d), so they stay (partly) closed for up to t_d after valve 3 starts to reopen:
+            reconnecting accumulator 2, trapped at other pressures than accumulator 1, shifts the struts'
+            equilibrium and would ring the ride setting's lightly damped heave mode (0.83 Hz on the roll plane);
+            the high damping absorbs it. 0: the bypass valves follow the mode (`switching_update`).
+        hold: "continuous" (the timer restarts whenever s rises above s_low: the hold is t_hold of uninterrupted
+            time below) or "cumulative" (the timer counts every step below s_low since the last exceedance of
+            s_high and restarts only there: a signal hovering around s_low, e.g. sensor noise on the settling after
+            a manoeuvre, delays the release by the time it spends above s_low instead of restarting the hold at
+            every crossing) (static).
         relaxed: sigmoid comparisons (differentiable) instead of hard ones (static).
     """
 
@@ -233,6 +246,8 @@ class SwitchingRule:
     steering_rate_gain: float = 0.0  # s
     sharpness: float = 100.0  # (-)
     release_time: float = 0.0  # s
+    damping_release_time: float = 0.0  # s
+    hold: str = _static("continuous")
     relaxed: bool = _static(False)
 
     def replace(self, **changes) -> SwitchingRule:
@@ -313,6 +328,14 @@ class ControllerParameters:
         check_positive("switching.sharpness", self.switching.sharpness, "(-)")
         check_range("switching.release_time", self.switching.release_time, "s", lower=0.0, lower_inclusive=True)
         check_range(
+            "switching.damping_release_time",
+            self.switching.damping_release_time,
+            "s",
+            lower=0.0,
+            lower_inclusive=True,
+        )
+        check_choice("switching.hold", self.switching.hold, HOLD_MODES)
+        check_range(
             "steering_acceleration_gain",
             self.steering_acceleration_gain,
             "m/s^2 per rad",
@@ -331,12 +354,13 @@ class ControllerState(NamedTuple):
     step: step counter k (int32; indexes the sensor noise).
     filtered: the low-pass filtered measurements (a `Measurements`; its `time` is the raw time).
     heave_velocity: leaky-integrated body heave velocity estimate, m/s.
-    handling_fraction: the switching rule's mode (0 ride, 1 handling; in between when relaxed).
-    time_below: time for which the switching signal has stayed below the lower threshold, s.
+    handling_fraction: the switching rule's mode (0 ride, 1 handling; in between when relaxed or on a ramp).
+    time_below: time for which the switching signal has stayed below the lower threshold, s (`SwitchingRule.hold`).
     steering: the filtered steering channel (a_delta in m/s^2, its rate in m/s^3), shape (2,).
     roll_angle: the body roll angle integrated from the true roll rate (the body-fixed sensor's tilt), rad.
     roll_rate: the true roll rate of the previous step (for the roll acceleration), rad/s.
     steering_input: the previous step's a_delta from the measured steering angle (for its rate), m/s^2.
+    damping_fraction: the switching rule's damping mode (the bypass valves; `SwitchingRule.damping_release_time`).
     """
 
     step: jax.Array
@@ -348,6 +372,7 @@ class ControllerState(NamedTuple):
     roll_angle: jax.Array
     roll_rate: jax.Array
     steering_input: jax.Array
+    damping_fraction: jax.Array
 
 
 class Sensed(NamedTuple):
@@ -416,6 +441,7 @@ def initial_state(n_struts: int) -> ControllerState:
         roll_angle=zero,
         roll_rate=zero,
         steering_input=zero,
+        damping_fraction=zero,
     )
 
 
@@ -516,7 +542,7 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
     )
 
 
-def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, time_below=None):
+def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, time_below=None, damping_fraction=None):
     return ControllerState(
         step=state.step + 1,
         filtered=sensed.filtered,
@@ -527,6 +553,7 @@ def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, tim
         roll_angle=sensed.roll_angle,
         roll_rate=sensed.roll_rate,
         steering_input=sensed.steering_input,
+        damping_fraction=state.damping_fraction if damping_fraction is None else damping_fraction,
     )
 
 
@@ -561,9 +588,11 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
         m' = 1 if e, else 0 if T' >= t_hold, else m,
 
     i.e. handling on an exceedance of the upper threshold, ride once s has stayed below the lower threshold for the
-    hold time; in between the mode is kept (hysteresis). With a release time t_r > 0 the mode falls at most dt/t_r
-    per step, m' <- max(m', m - dt/t_r): the return to ride is a ramp over t_r (kept where the rule holds the mode
-    part-way), the switch to handling a step (`SwitchingRule.release_time`).
+    hold time; in between the mode is kept (hysteresis). With `SwitchingRule.hold` = "cumulative" the timer is
+    T' = (1 - e)(T + b dt): it adds the time below since the last exceedance and restarts only at an exceedance.
+    With a release time t_r > 0 the mode falls at most dt/t_r per step, m' <- max(m', m - dt/t_r): the return to
+    ride is a ramp over t_r (kept where the rule holds the mode part-way), the switch to handling a step
+    (`SwitchingRule.release_time`).
 
     Relaxed rule (sharpness beta): the comparisons become sigmoids,
 
@@ -571,20 +600,25 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
 
     and the release is a survival ratio: with S(T) = sigma(-beta (T - t_hold)/t_hold) (the smooth [T < t_hold]),
 
-        m' = e + (1 - e) [b S(T + dt)/S(T) + 1 - b] m.
+        m' = e + (1 - e) [b S(T + dt)/S(T) + 1 - b] m
+        (cumulative hold: m' = e + (1 - e) S(T + b dt)/S(T) m, T' = (1 - e)(T + b dt)).
 
     While the signal stays below, the factors telescope to S(T)/S(0), so the mode is released smoothly around
     T = t_hold (m = 1/2 there, independently of dt) instead of leaking a little at every step; a reset of the
     timer (b -> 0) leaves m unchanged, as in the hard rule. The relaxed rule tends to the hard one as beta -> inf
     (except at exact ties), and every quantity in it is differentiable in s_low, s_high, t_hold and beta.
     """
+    cumulative = rule.hold == "cumulative"
     if not rule.relaxed:
         below = (signal < rule.lower_threshold).astype(float)
-        time_below = below * (time_below + time_step)
         exceed = signal > rule.upper_threshold
+        if cumulative:
+            time_below = jnp.where(exceed, 0.0, time_below + below * time_step)
+        else:
+            time_below = below * (time_below + time_step)
         release = time_below >= rule.hold_time
         mode = jnp.where(exceed, 1.0, jnp.where(release, 0.0, handling_fraction))
-        return _release_ramp(mode, handling_fraction, rule, time_step), time_below
+        return _ramp_down(mode, handling_fraction, rule.release_time, time_step), time_below
     beta = rule.sharpness
     below = 1.0 - _smooth_above(signal, rule.lower_threshold, beta)
     exceed = _smooth_above(signal, rule.upper_threshold, beta)
@@ -592,15 +626,34 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
     def log_survival(t):
         return jax.nn.log_sigmoid(-beta * (t - rule.hold_time) / rule.hold_time)
 
-    survival_ratio = jnp.exp(log_survival(time_below + time_step) - log_survival(time_below))
-    mode = exceed + (1.0 - exceed) * (below * survival_ratio + 1.0 - below) * handling_fraction
-    return _release_ramp(mode, handling_fraction, rule, time_step), below * (time_below + time_step)
+    if cumulative:
+        counted = time_below + below * time_step
+        kept = jnp.exp(log_survival(counted) - log_survival(time_below))
+        time_below = (1.0 - exceed) * counted
+    else:
+        survival_ratio = jnp.exp(log_survival(time_below + time_step) - log_survival(time_below))
+        kept = below * survival_ratio + 1.0 - below
+        time_below = below * (time_below + time_step)
+    mode = exceed + (1.0 - exceed) * kept * handling_fraction
+    return _ramp_down(mode, handling_fraction, rule.release_time, time_step), time_below
 
 
-def _release_ramp(mode, handling_fraction, rule: SwitchingRule, time_step):
-    """The mode falling at most dt/t_r per step (`SwitchingRule.release_time`; t_r = 0: unchanged)."""
-    t_r = jnp.asarray(rule.release_time, dtype=float)
-    ramped = jnp.maximum(mode, handling_fraction - time_step / jnp.where(t_r > 0, t_r, 1.0))
+def damping_update(mode, damping_fraction, rule: SwitchingRule, time_step):
+    """The damping mode d' = max(m', d - dt/t_d) that the bypass valves follow (t_d = 0: d' = m').
+
+    Args:
+        mode: the new mode m' of `switching_update` (0 ride, 1 handling).
+        damping_fraction: the previous damping mode d.
+        rule: its `damping_release_time` t_d, s.
+        time_step: dt, s.
+    """
+    return _ramp_down(mode, damping_fraction, rule.damping_release_time, time_step)
+
+
+def _ramp_down(mode, previous, ramp_time, time_step):
+    """The mode falling at most dt/ramp_time per step from `previous` (ramp_time = 0: unchanged)."""
+    t_r = jnp.asarray(ramp_time, dtype=float)
+    ramped = jnp.maximum(mode, previous - time_step / jnp.where(t_r > 0, t_r, 1.0))
     return jnp.where(t_r > 0, ramped, mode)
 
 
@@ -615,8 +668,8 @@ def fixed(measurements: Measurements, state: ControllerState, params: Controller
     return commands, state._replace(step=state.step + 1)
 
 
-def switching(measurements: Measurements, state: ControllerState, params: ControllerParameters):
-    """The 4S4 ride/handling switching rule (`switching_update`) on the filtered, noisy measurements."""
+def _switching_modes(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """(sensed, mode, timer, damping mode) of one step of the 4S4 rule (`switching_update`, `damping_update`)."""
     sensed = sense(measurements, state, params)
     mode, timer = switching_update(
         switching_signal(sensed.measured, params.switching, sensed.steering),
@@ -625,9 +678,17 @@ def switching(measurements: Measurements, state: ControllerState, params: Contro
         params.switching,
         params.time_step,
     )
+    damping = damping_update(mode, state.damping_fraction, params.switching, params.time_step)
+    return sensed, mode, timer, damping
+
+
+def switching(measurements: Measurements, state: ControllerState, params: ControllerParameters):
+    """The 4S4 ride/handling switching rule (`switching_update`) on the filtered, noisy measurements: valve 3 from
+    the mode, the bypass valves from the damping mode (`damping_update`; the mode itself when t_d = 0)."""
+    sensed, mode, timer, damping = _switching_modes(measurements, state, params)
     w = measurements.travel.shape[0]
-    commands = jnp.broadcast_to(params.settings.blend(mode), (w, 3))
-    return commands, _advance(state, sensed, mode, timer)
+    commands = _damping_commands(jnp.broadcast_to(damping, (w,)), params, mode)
+    return commands, _advance(state, sensed, mode, timer, damping)
 
 
 def body_velocity(filtered: Measurements, heave_velocity, params: ControllerParameters) -> jax.Array:
@@ -678,20 +739,14 @@ def relative_on_off(measurements: Measurements, state: ControllerState, params: 
 
 
 def switching_skyhook(measurements: Measurements, state: ControllerState, params: ControllerParameters):
-    """The 4S4 rule for the spring and for damping in handling; two-state skyhook on the bypass valves in ride."""
-    sensed = sense(measurements, state, params)
-    mode, timer = switching_update(
-        switching_signal(sensed.measured, params.switching, sensed.steering),
-        state.handling_fraction,
-        state.time_below,
-        params.switching,
-        params.time_step,
-    )
+    """The 4S4 rule for the spring and for damping in handling (the damping mode, `damping_update`); two-state
+    skyhook on the bypass valves in ride."""
+    sensed, mode, timer, damping = _switching_modes(measurements, state, params)
     sky = skyhook_high_damping(
         body_velocity(sensed.measured, sensed.heave_velocity, params), sensed.measured.travel_velocity
     )
-    high = mode + (1.0 - mode) * sky
-    return _damping_commands(high, params, mode), _advance(state, sensed, mode, timer)
+    high = damping + (1.0 - damping) * sky
+    return _damping_commands(high, params, mode), _advance(state, sensed, mode, timer, damping)
 
 
 CONTROLLERS = {
@@ -1297,6 +1352,8 @@ def rule_json(rule: SwitchingRule) -> dict:
         "steering_rate_gain_s": float(rule.steering_rate_gain),
         "sharpness": float(rule.sharpness),
         "release_time_s": float(rule.release_time),
+        "damping_release_time_s": float(rule.damping_release_time),
+        "hold": rule.hold,
     }
 
 
@@ -1312,6 +1369,8 @@ def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRu
         steering_rate_gain=data.get("steering_rate_gain_s", 0.0),
         sharpness=data.get("sharpness", base.sharpness),
         release_time=data.get("release_time_s", base.release_time),
+        damping_release_time=data.get("damping_release_time_s", base.damping_release_time),
+        hold=data.get("hold", base.hold),
     )
 
 
@@ -1405,6 +1464,7 @@ __all__ = [
     "FULL_VEHICLE_ROADS",
     "FullVehicleScenario",
     "GAIN_SCALES",
+    "HOLD_MODES",
     "LATERAL_ACCELEROMETERS",
     "LATERAL_RESPONSE_TIME_CONSTANT",
     "SCENARIO_METRIC_UNITS",
@@ -1415,6 +1475,7 @@ __all__ = [
     "SwitchingRule",
     "ValveSettings",
     "body_velocity",
+    "damping_update",
     "design_strut",
     "design_variables",
     "fixed",

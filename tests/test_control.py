@@ -164,6 +164,87 @@ def test_release_ramp_returns_to_ride_linearly_and_switches_to_handling_at_once(
         C.parameters(VEHICLE, dt, switching=C.SwitchingRule(release_time=-0.1))
 
 
+@pytest.mark.parametrize("relaxed", [False, True])
+def test_cumulative_hold_counts_the_time_below_and_restarts_only_at_an_exceedance(relaxed):
+    # a signal that hovers around s_low after a manoeuvre (noise): the continuous hold restarts at every crossing
+    # and never releases here; the cumulative hold releases once 3 steps below (t_hold = 2.5 dt) have been counted
+    # since the last exceedance of s_high (the crossings only pause it), and a new exceedance restarts the count
+    dt = 2e-3
+    signal = [1.2, 0.4, 0.6, 0.4, 0.6, 0.4, 0.6, 0.6, 1.2, 0.4, 0.4, 0.6, 0.4]
+    expected = {"continuous": [1] * 13, "cumulative": [1, 1, 1, 1, 1, 0, 0, 0, 1, 1, 1, 1, 0]}
+    for hold in C.HOLD_MODES:
+        rule = C.SwitchingRule(
+            upper_threshold=1.0, lower_threshold=0.5, hold_time=2.5 * dt, hold=hold, relaxed=relaxed, sharpness=1e4
+        )
+        mode, timer, out = jnp.zeros(()), jnp.zeros(()), []
+        for x in signal:
+            mode, timer = C.switching_update(jnp.asarray(x), mode, timer, rule, dt)
+            out.append(float(mode))
+        np.testing.assert_allclose(out, expected[hold], atol=1e-6 if relaxed else 0, err_msg=hold)
+    rule = C.SwitchingRule(hold="cumulative")
+    assert C.rule_from_json(C.rule_json(rule)).hold == "cumulative"
+    with pytest.raises(ValueError, match="switching.hold"):
+        C.parameters(VEHICLE, dt, switching=C.SwitchingRule(hold="sometimes"))
+
+
+def test_cumulative_hold_and_damping_release_gradients_match_central_differences():
+    # the relaxed rule with the cumulative hold and the damping ramp, on a hand-made signal (a decaying swing with
+    # a ripple around s_low): forward-mode gradients of the time spent in handling and with high damping
+    dt = 2e-3
+    t = dt * np.arange(600)
+    signal = jnp.asarray(1.6 * np.exp(-t / 0.3) * np.abs(np.cos(2 * np.pi * t)) + 0.45 + 0.1 * np.sin(40 * t))
+    names = ("upper_threshold", "lower_threshold", "hold_time", "damping_release_time", "release_time")
+    base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
+    x0 = jnp.array([1.0, 0.5, 0.2, 0.3, 0.1])
+
+    def f(x):
+        rule = base.replace(**dict(zip(names, x)))
+
+        def step(carry, s):
+            mode, timer, damping = carry
+            mode, timer = C.switching_update(s, mode, timer, rule, dt)
+            damping = C.damping_update(mode, damping, rule, dt)
+            return (mode, timer, damping), mode + damping
+
+        return dt * jnp.sum(jax.lax.scan(step, (jnp.zeros(()),) * 3, signal)[1])
+
+    grad = np.asarray(jax.jit(jax.jacfwd(f))(x0))
+    f = jax.jit(f)
+    for i, name in enumerate(names):
+        h = 1e-5 * float(x0[i])
+        e = jnp.zeros(len(names)).at[i].set(h)
+        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+        assert abs(fd) > 1e-3, name
+        assert abs(grad[i] - fd) <= 1e-5 * abs(fd), (name, grad[i], fd)
+
+
+def test_damping_release_keeps_the_bypass_valves_closed_after_valve_3_reopens():
+    # t_d: the damping mode d' = max(m', d - dt/t_d) ramps the bypass valves open over t_d after the release,
+    # valve 3 follows the mode (a step here, t_r = 0); a new exceedance closes both at once
+    dt, t_d = 2e-3, 8e-3
+    rule = C.SwitchingRule(upper_threshold=1.0, lower_threshold=0.5, hold_time=dt, damping_release_time=t_d)
+    damping, out = jnp.ones(()), []
+    for mode in [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]:
+        damping = C.damping_update(jnp.asarray(mode), damping, rule, dt)
+        out.append(float(damping))
+    np.testing.assert_allclose(out, [1, 0.75, 0.5, 0.25, 0, 0, 1], atol=1e-12)
+    assert float(C.damping_update(jnp.asarray(0.0), 1.0, rule.replace(damping_release_time=0.0), dt)) == 0.0
+    # in the controller: released to ride, valve 3 commanded open, bypass valves still dt/t_d = 25 % open
+    p = C.parameters(VEHICLE, dt, switching=rule, sensors=C.SensorModel().noiseless())
+    state = C.initial_state(2)._replace(
+        handling_fraction=jnp.ones(()), damping_fraction=jnp.ones(()), time_below=jnp.asarray(dt)
+    )
+    commands, new = C.switching(hand_measurements(jnp.zeros(2), jnp.zeros(2)), state, p)
+    np.testing.assert_allclose(np.asarray(commands), [[0.25, 0.25, 1.0]] * 2, atol=1e-12)
+    assert float(new.handling_fraction) == 0.0 and float(new.damping_fraction) == pytest.approx(0.75)
+    # the 4s4-skyhook variant holds the same damping floor under its skyhook commands
+    commands, _ = C.switching_skyhook(hand_measurements(jnp.zeros(2), jnp.zeros(2)), state, p)
+    assert np.all(np.asarray(commands)[:, :2] <= 0.25 + 1e-12) and np.all(np.asarray(commands)[:, 2] == 1.0)
+    assert C.rule_from_json(C.rule_json(rule)).damping_release_time == t_d
+    with pytest.raises(ValueError, match="damping_release_time"):
+        C.parameters(VEHICLE, dt, switching=C.SwitchingRule(damping_release_time=-1.0))
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Valve lag
 
