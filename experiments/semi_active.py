@@ -87,7 +87,12 @@ START_GRID = {
     "hold_time": (0.3, 0.5, 1.0),  # s
     "steering_gain": (1.0, 3.0, 10.0),
     "release_time": (0.0, 0.3, 0.6),  # s (`Setup.release_ramp`; not tuned by Adam)
+    "damping_release_time": (0.0, 3.0),  # s (`Setup.damping_release`; not tuned by Adam)
 }
+#: `--objective`: how the training cases' J_i combine. "mean"; "soft-max": tau log(mean exp(J_i/tau)), a smooth
+#: worst case (within tau log(n) of the max), so a rule is not chosen for a low mean bought with one bad case.
+OBJECTIVES = ("mean", "soft-max")
+SOFT_MAX_TEMPERATURE = 0.01
 SEEDS = (1, 2, 3)
 SPRUNG_MASSES = (1050.0, 1200.0, 1350.0)  # kg per axle; the accumulators are charged at 1200 kg, levelled
 NOMINAL_MASS = 1200.0
@@ -109,10 +114,20 @@ class Setup:
     roll_rate: bool = True
     lateral_low_pass_time_constant: float = 0.1  # s
     release_ramp: bool = True  # the start grid's release times (`control.SwitchingRule.release_time`); else 0
+    hold: str = "cumulative"  # `control.SwitchingRule.hold`
+    damping_release: bool = True  # the start grid's `control.SwitchingRule.damping_release_time`s; else 0
 
 
 FINAL = Setup()
-BASELINE = Setup(valve_time_constant=0.05, valve_law="linear", steering=False, release_ramp=False)
+BASELINE = Setup(
+    valve_time_constant=0.05,
+    valve_law="linear",
+    steering=False,
+    release_ramp=False,
+    hold="continuous",
+    damping_release=False,
+)
+
 # the scenario before issue 15's levers: path a_y without lateral lag, path accelerometer, 5 ms low-pass
 PREVIOUS = dataclasses.replace(
     BASELINE, lateral_accelerometer="path", lateral_response_time_constant=None, lateral_low_pass_time_constant=0.005
@@ -141,8 +156,9 @@ def free_names(setup: Setup) -> tuple[str, ...]:
 
 
 def rule_for(setup: Setup, rule: control.SwitchingRule) -> control.SwitchingRule:
-    """The rule with the gains of the channels that `setup` does not have set to zero."""
+    """The rule with the gains of the channels that `setup` does not have set to zero, and its hold."""
     return rule.replace(
+        hold=setup.hold,
         roll_rate_gain=rule.roll_rate_gain if setup.roll_rate else 0.0,
         steering_gain=rule.steering_gain if setup.steering else 0.0,
         steering_rate_gain=rule.steering_rate_gain if setup.steering else 0.0,
@@ -151,18 +167,24 @@ def rule_for(setup: Setup, rule: control.SwitchingRule) -> control.SwitchingRule
 
 def grid_rules(setup: Setup) -> list[control.SwitchingRule]:
     """The rules of `START_GRID` (the steering gain only where `setup` has the steering channel, the release
-    ramp only where it has `release_ramp`)."""
+    ramp only where it has `release_ramp`, the damping release only where it has `damping_release`)."""
     gains = START_GRID["steering_gain"] if setup.steering else (0.0,)
     releases = START_GRID["release_time"] if setup.release_ramp else (0.0,)
+    damping = START_GRID["damping_release_time"] if setup.damping_release else (0.0,)
     return [
         rule_for(
             setup,
             INITIAL_RULE.replace(
-                upper_threshold=u, lower_threshold=u * r, hold_time=t, steering_gain=k, release_time=tr
+                upper_threshold=u,
+                lower_threshold=u * r,
+                hold_time=t,
+                steering_gain=k,
+                release_time=tr,
+                damping_release_time=td,
             ),
         )
-        for tr, u, r, t, k in itertools.product(
-            releases, START_GRID["upper_threshold"], START_GRID["lower_ratio"], START_GRID["hold_time"], gains
+        for td, tr, u, r, t, k in itertools.product(
+            damping, releases, START_GRID["upper_threshold"], START_GRID["lower_ratio"], START_GRID["hold_time"], gains
         )
     ]
 
@@ -207,14 +229,16 @@ def sensors_for(setup: Setup, **changes) -> control.SensorModel:
     )
 
 
-def _batched_params(scenarios, sensors_of) -> control.ControllerParameters:
+def _batched_params(scenarios, sensors_of, noise_seed=None) -> control.ControllerParameters:
+    """The cases' parameters, stacked; case i's sensor noise from seed `noise_seed` + i (default `NOISE_SEED`)."""
+    base = NOISE_SEED if noise_seed is None else noise_seed
     per_case = [
-        control.scenario_parameters(sc, seed=NOISE_SEED + i, sensors=sensors_of(sc)) for i, sc in enumerate(scenarios)
+        control.scenario_parameters(sc, seed=base + i, sensors=sensors_of(sc)) for i, sc in enumerate(scenarios)
     ]
     return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *per_case)
 
 
-def make_cases(labels, setup: Setup, *, dt, straight, road_class, design) -> Cases:
+def make_cases(labels, setup: Setup, *, dt, straight, road_class, design, noise_seed=None) -> Cases:
     strut = control.design_strut(design, valve_time_constant=setup.valve_time_constant, valve_law=setup.valve_law)
     scenarios = tuple(
         control.scenario(
@@ -229,13 +253,15 @@ def make_cases(labels, setup: Setup, *, dt, straight, road_class, design) -> Cas
         )
         for seed, mass in labels
     )
-    params = _batched_params(scenarios, lambda sc: sensors_for(setup))
+    params = _batched_params(scenarios, lambda sc: sensors_for(setup), noise_seed)
     if not setup.steering:
         params = params.replace(steering=None)
     return Cases(scenarios, tuple((int(s), float(m)) for s, m in labels), params)
 
 
-def make_full_vehicle_cases(labels, setup: Setup, *, dt, straight, road="iso8608", road_class="C") -> Cases:
+def make_full_vehicle_cases(
+    labels, setup: Setup, *, dt, straight, road="iso8608", road_class="C", noise_seed=None
+) -> Cases:
     """The full vehicle (`hpsjax.full_vehicle.defender_110`, its own strut with the setup's valves, levelled) on
     (road seed, sprung mass of the whole body in kg) cases."""
     scenarios = []
@@ -252,7 +278,7 @@ def make_full_vehicle_cases(labels, setup: Setup, *, dt, straight, road="iso8608
         height = float(sc.vehicle.cg_height - sc.vehicle.roll_axis_height())
         return sensors_for(setup, accelerometer_height=height)
 
-    params = _batched_params(scenarios, sensors_of)
+    params = _batched_params(scenarios, sensors_of, noise_seed)
     return Cases(tuple(scenarios), tuple((int(s), float(m)) for s, m in labels), params)
 
 
@@ -308,52 +334,85 @@ def passive_references(cases: Cases) -> dict:
     }
 
 
-def objective_of(metrics_: dict, reference: dict):
-    """Mean over the cases of 0.5 a_w/a_w,ride + 0.5 phi/phi_handling (each case by its own passive settings)."""
-    return jnp.mean(
-        control.scenario_objective(
-            metrics_, {METRICS[0]: reference["ride"][METRICS[0]], METRICS[1]: reference["handling"][METRICS[1]]}
-        )
+def objective_of(metrics_: dict, reference: dict, objective: str = "mean"):
+    """J_i = 0.5 a_w/a_w,ride + 0.5 phi/phi_handling of each case (by its own passive settings), combined over the
+    cases by `objective` (`OBJECTIVES`): their mean, or their soft-max tau log(mean exp(J_i/tau))."""
+    j = control.scenario_objective(
+        metrics_, {METRICS[0]: reference["ride"][METRICS[0]], METRICS[1]: reference["handling"][METRICS[1]]}
     )
+    if objective == "mean":
+        return jnp.mean(j)
+    tau = SOFT_MAX_TEMPERATURE
+    return tau * (jax.nn.logsumexp(j / tau) - jnp.log(j.shape[-1]))
 
 
-def cases_objective(cases: Cases, reference: dict):
+def cases_objective(cases: Cases, reference: dict, objective: str = "mean"):
     """`rule -> J` over the cases (the objective of `control.optimise_switching` and of the start grid)."""
     n = len(cases.labels)
     outputs = ("body_acceleration", "body_position")
 
-    def objective(rule: control.SwitchingRule):
+    def fn(rule: control.SwitchingRule):
         return objective_of(
-            run_cases(cases, control.switching, with_rule(cases.params, rule, n), outputs)[1], reference
+            run_cases(cases, control.switching, with_rule(cases.params, rule, n), outputs)[1], reference, objective
         )
 
-    return objective
+    return fn
 
 
-def best_of_grid(cases: Cases, reference: dict, setup: Setup):
+def best_of_grid(cases: Cases, reference: dict, setup: Setup, objective: str = "mean"):
     """The hard rules of `grid_rules` scored on `cases` (vmapped); (best rule, its J, every J)."""
     rules = grid_rules(setup)
     batched = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v, dtype=float) for v in x]), *rules)
-    scores = np.asarray(jax.jit(jax.vmap(cases_objective(cases, reference)))(batched))
+    scores = np.asarray(jax.jit(jax.vmap(cases_objective(cases, reference, objective)))(batched))
     best = int(np.argmin(scores))
     return rules[best], float(scores[best]), scores
 
 
-def optimise(cases: Cases, reference: dict, setup: Setup, steps: int, bar: Progress, start=None):
+def optimise(
+    cases: Cases, reference: dict, setup: Setup, steps: int, bar: Progress, start=None, objective: str = "mean"
+):
     """Adam (`control.optimise_switching`) on `cases` from `start` (default the best rule of the start grid)."""
     grid = None
     if start is None:
-        start, j, scores = best_of_grid(cases, reference, setup)
+        start, j, scores = best_of_grid(cases, reference, setup, objective)
         grid = {"rules": len(scores), "best_hard_objective": j, "best_rule": control.rule_json(start)}
         bar.update(note=f"start grid: best J {j:.4f}")
     rule, history, best_step = control.optimise_switching(
-        cases_objective(cases, reference),
+        cases_objective(cases, reference, objective),
         start,
         steps,
         names=free_names(setup),
         progress=lambda note: bar.update(note=note),
     )
     return rule, history, best_step, start, grid
+
+
+def strategy_runs(cases: Cases, rule: control.SwitchingRule, start: control.SwitchingRule) -> dict:
+    """Every strategy of the tables: name -> (controller, parameters batched over `cases`)."""
+    n = len(cases.labels)
+    return {
+        "passive-ride": (control.fixed, with_fraction(cases.params, 0.0, n)),
+        "passive-handling": (control.fixed, with_fraction(cases.params, 1.0, n)),
+        "4s4-switching": (control.switching, with_rule(cases.params, rule, n)),
+        "4s4-switching-initial": (control.switching, with_rule(cases.params, start, n)),
+        "4s4-switching-relaxed": (control.switching, with_rule(cases.params, rule.replace(relaxed=True), n)),
+        "skyhook": (control.skyhook, cases.params),
+        "rakheja-sankar": (control.relative_on_off, cases.params),
+        "4s4-skyhook": (control.switching_skyhook, with_rule(cases.params, rule, n)),
+    }
+
+
+def unseen_check(cases: Cases, rule: control.SwitchingRule, start: control.SwitchingRule, bar: Progress) -> dict:
+    """The trained rules run unchanged on other cases (not retrained): {strategy: {"wk_ratio_to_ride": [...],
+    "roll_ratio_to_handling": [...], "cases": [...]}}, each case against its own passive settings."""
+    reference = passive_references(cases)
+    labels = [{"road_seed": seed, "sprung_mass_kg": mass} for seed, mass in cases.labels]
+    out = {}
+    for name, (fn, pp) in strategy_runs(cases, rule, start).items():
+        out[name] = {**ratios(run_cases(cases, fn, pp, ("body_acceleration", "body_position"))[1], reference)}
+        out[name]["cases"] = labels
+    bar.update(note="unseen cases")
+    return out
 
 
 def ratios(metrics_: dict, reference: dict) -> dict:
@@ -497,6 +556,13 @@ def _float_list(text: str) -> tuple[float, ...]:
     return values
 
 
+def _seed_list(text: str, flag: str) -> tuple[int, ...]:
+    seeds = _float_list(text)
+    if any(x != int(x) for x in seeds):
+        raise _common.ExperimentError(f"{flag} must be whole numbers, got {text!r}")
+    return tuple(int(x) for x in seeds)
+
+
 def main(argv=None) -> int:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--design", metavar="JSON", default=None, help="design from optimise/design_4s4.py --json")
@@ -516,6 +582,23 @@ def main(argv=None) -> int:
         default=None,
         help="sprung masses in kg: roll plane the axle's (1050,1200,1350), full vehicle the body's (2200,2400,2600)",
     )
+    p.add_argument(
+        "--check-seeds",
+        default=None,
+        help="road seeds of the unseen check (the trained rules run unchanged; JSON 'unseen'; default --seeds)",
+    )
+    p.add_argument(
+        "--check-sprung-masses",
+        default=None,
+        help="sprung masses of the unseen check, kg (default --sprung-masses); either --check option runs it",
+    )
+    p.add_argument("--objective", choices=OBJECTIVES, default="soft-max", help="how the training cases' J combine")
+    p.add_argument(
+        "--noise-seed",
+        type=int,
+        default=NOISE_SEED,
+        help=f"sensor noise: case i of a case list draws from seed NOISE_SEED + i (default {NOISE_SEED})",
+    )
     args = p.parse_args(argv)
     _common.check_outputs(args)
     if args.steps is not None and args.steps < 0:
@@ -527,24 +610,41 @@ def main(argv=None) -> int:
     steps = args.steps if args.steps is not None else (8 if args.quick else 12)
     full = args.vehicle == "full"
     default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
-    seeds = _float_list(args.seeds) if args.seeds else default_seeds
-    if any(x != int(x) for x in seeds):
-        raise _common.ExperimentError(f"--seeds must be whole numbers, got {args.seeds!r}")
-    seeds = tuple(int(x) for x in seeds)
+    seeds = _seed_list(args.seeds, "--seeds") if args.seeds else default_seeds
     nominal_mass = FULL_VEHICLE_NOMINAL_MASS if full else NOMINAL_MASS
     masses = _float_list(args.sprung_masses) if args.sprung_masses else (FULL_VEHICLE_MASSES if full else SPRUNG_MASSES)
     if nominal_mass not in masses:
         masses = (*masses, nominal_mass)
+    check = args.check_seeds is not None or args.check_sprung_masses is not None
+    check_seeds = _seed_list(args.check_seeds, "--check-seeds") if args.check_seeds else seeds
+    check_masses = _float_list(args.check_sprung_masses) if args.check_sprung_masses else masses
     design = control.read_design(args.design)
     labels = [(s, m) for s in seeds for m in masses]
     training = training_labels(seeds, masses, nominal_mass)
     nominal = (seeds[0], nominal_mass)
-    if full:
-        cases = make_full_vehicle_cases(
-            labels, FINAL, dt=dt, straight=straight, road=args.road, road_class=args.road_class
+
+    def make(labels_):
+        if full:
+            return make_full_vehicle_cases(
+                labels_,
+                FINAL,
+                dt=dt,
+                straight=straight,
+                road=args.road,
+                road_class=args.road_class,
+                noise_seed=args.noise_seed,
+            )
+        return make_cases(
+            labels_,
+            FINAL,
+            dt=dt,
+            straight=straight,
+            road_class=args.road_class,
+            design=design,
+            noise_seed=args.noise_seed,
         )
-    else:
-        cases = make_cases(labels, FINAL, dt=dt, straight=straight, road_class=args.road_class, design=design)
+
+    cases = make(labels)
     n = len(labels)
     nominal_index = labels.index(nominal)
 
@@ -568,7 +668,7 @@ def main(argv=None) -> int:
     outputs = ("body_acceleration", "body_position", "valves")
     if full:
         outputs += ("steering_angle", "lateral_acceleration", "planar_position")
-    with Progress(steps + 12, f"semi-active ({args.vehicle})") as bar:
+    with Progress(steps + 12 + check, f"semi-active ({args.vehicle})") as bar:
         reference = passive_references(cases)
         bar.update(note="passive settings")
         openings = [1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001, 0.0]
@@ -576,19 +676,11 @@ def main(argv=None) -> int:
         bar.update(note="compromise curve")
         train_index = [labels.index(x) for x in training]
         train_reference = {k: {m: v[train_index] for m, v in d.items()} for k, d in reference.items()}
-        rule, history, best_step, start, grid = optimise(cases.select(training), train_reference, FINAL, steps, bar)
-        runs = {
-            "passive-ride": (control.fixed, with_fraction(cases.params, 0.0, n)),
-            "passive-handling": (control.fixed, with_fraction(cases.params, 1.0, n)),
-            "4s4-switching": (control.switching, with_rule(cases.params, rule, n)),
-            "4s4-switching-initial": (control.switching, with_rule(cases.params, start, n)),
-            "4s4-switching-relaxed": (control.switching, with_rule(cases.params, rule.replace(relaxed=True), n)),
-            "skyhook": (control.skyhook, cases.params),
-            "rakheja-sankar": (control.relative_on_off, cases.params),
-            "4s4-skyhook": (control.switching_skyhook, with_rule(cases.params, rule, n)),
-        }
+        rule, history, best_step, start, grid = optimise(
+            cases.select(training), train_reference, FINAL, steps, bar, objective=args.objective
+        )
         per_case, histories, course = {}, {}, {}
-        for name, (fn, pp) in runs.items():
+        for name, (fn, pp) in strategy_runs(cases, rule, start).items():
             h, m = run_cases(cases, fn, pp, outputs)
             per_case[name] = {k: np.asarray(v) for k, v in m.items()}
             histories[name] = jax.tree_util.tree_map(lambda x: np.asarray(x[nominal_index]), h)
@@ -618,8 +710,12 @@ def main(argv=None) -> int:
                 straight=straight,
                 road_class=args.road_class,
                 design=design,
+                noise_seed=args.noise_seed,
             )
             path_metrics = run_cases(path_cases, control.switching, with_rule(path_cases.params, rule, n))[1]
+        unseen = None
+        if check:
+            unseen = unseen_check(make([(s, m) for s in check_seeds for m in check_masses]), rule, start, bar)
 
     results = {name: {k: float(v[nominal_index]) for k, v in m.items()} for name, m in per_case.items()}
     nominal_reference = {
@@ -659,6 +755,12 @@ def main(argv=None) -> int:
         wk, roll = q["wk_ratio_to_ride"], q["roll_ratio_to_handling"]
         held_note = f" (held out {max(wk[i] for i in held):.3f} / {max(roll[i] for i in held):.3f})" if held else ""
         print(f"{name}: max wk/ride {max(wk):.3f}, roll/handling {max(roll):.3f}{held_note}")
+    if unseen is not None:
+        for name, q in unseen.items():
+            print(
+                f"{name}, unseen: max wk/ride {max(q['wk_ratio_to_ride']):.3f}, "
+                f"roll/handling {max(q['roll_ratio_to_handling']):.3f}"
+            )
     wall = time.perf_counter() - t0
     print(f"switching parameters (Adam step {best_step} of {steps}): {control.rule_json(rule)}; wall time {wall:.1f} s")
 
@@ -671,7 +773,15 @@ def main(argv=None) -> int:
             "initial": control.rule_json(start),
             "start_grid": grid,
             "selected_step": best_step,
-            "objective": "mean over the training cases of 0.5 wk/wk_passive_ride + 0.5 roll/roll_passive_handling",
+            "objective": (
+                f"{args.objective} over the training cases of "
+                "J_i = 0.5 wk/wk_passive_ride + 0.5 roll/roll_passive_handling"
+                + (
+                    f" (soft-max tau log(mean exp(J_i/tau)), tau = {SOFT_MAX_TEMPERATURE})"
+                    if args.objective != "mean"
+                    else ""
+                )
+            ),
             "history": history,
         },
         "details": {
@@ -679,6 +789,8 @@ def main(argv=None) -> int:
             for name, m in results.items()
         },
         "robustness": robustness,
+        **({"unseen": unseen} if unseen is not None else {}),
+        "noise_seed": args.noise_seed,
         "cases": [{"road_seed": s, "sprung_mass_kg": m, "training": t} for (s, m), t in zip(labels, training_mask)],
         "compromise_curve": curve,
         "scenario": {
