@@ -33,12 +33,23 @@ and held out as on the roll plane: (1, 2200), (1, 2600), (3, 2200), (3, 2600), (
 Optimisation (`hpsjax.control.optimise_switching`): the hard rules of `START_GRID` are scored on the training
 cases and the best one starts Adam (optax) on the relaxed (sigmoid) rule, with forward-mode gradients through the
 simulation, over the upper threshold, the lower/upper ratio, the hold time, the roll-rate, steering and
-steering-rate gains, for J = mean over the training cases of 0.5 a_w/a_w,ride + 0.5 phi/phi_handling (each case
+steering-rate gains, for J = the soft-max (`--objective soft-max`, default; a smooth worst case) or the mean
+(`--objective mean`) over the training cases of J_i = 0.5 a_w/a_w,ride + 0.5 phi/phi_handling (each case
 normalised by its own passive settings; 1 = the ride setting's comfort and the handling setting's roll at once);
 the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rule). The grid also tries release
-ramps t_r (`hpsjax.control.SwitchingRule.release_time`) of 0, 0.3 and 0.6 s, which Adam keeps. `strategies`
+ramps t_r (`hpsjax.control.SwitchingRule.release_time`) of 0, 0.3 and 0.6 s and damping releases t_d
+(`SwitchingRule.damping_release_time`: the bypass valves stay closed on a ramp after valve 3 reopens) of 0 and 3 s,
+which Adam keeps. The rule's hold is cumulative (`SwitchingRule.hold`: the release timer counts the time below the
+lower threshold since the last exceedance, so sensor noise around the threshold does not restart it). `strategies`
 reports the nominal case (first seed, 1200 kg; full vehicle: seed 1, 2400 kg); `robustness` every case, in the
 order of `cases`.
+
+Unseen check (`--check-seeds 4,5,6 --check-sprung-masses 1000,1200,1400`): the trained rules run unchanged on
+those cases (each against its own passive settings), JSON `unseen`: {strategy: {"wk_ratio_to_ride": [...],
+"roll_ratio_to_handling": [...], "cases": [...]}}. `--rule JSON` runs the rules of an earlier run's JSON instead of
+training; `--noise-seed` draws other sensor noise (case i of a list: seed + i). `--ablation` runs the
+4s4-switching rule again without the cumulative hold, without t_d and without both, on the run's cases and the
+unseen ones (JSON `ablation`).
 
 `--levers` writes the one-at-a-time lever table instead (`levers`, roll plane): each lever alone on the baseline
 (50 ms linear valves, no steering channel), its rule re-optimised on the nominal case (`--steps`, default 3 there).
@@ -48,15 +59,18 @@ Passive compromise curve: constant valve openings blended between the settings, 
 
 Usage: python experiments/semi_active.py [--quick] [--json OUT] [--plot DIR] [--design JSON] [--road-class C]
        [--vehicle roll-plane|full] [--road iso8608|belgian-paving] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350]
-       [--steps N] [--levers]
+       [--steps N] [--levers] [--objective soft-max|mean] [--check-seeds 4,5,6] [--check-sprung-masses ...]
+       [--rule JSON] [--noise-seed N] [--ablation]
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import sys
 import time
+from pathlib import Path
 
 import _common
 import jax
@@ -402,16 +416,35 @@ def strategy_runs(cases: Cases, rule: control.SwitchingRule, start: control.Swit
     }
 
 
-def unseen_check(cases: Cases, rule: control.SwitchingRule, start: control.SwitchingRule, bar: Progress) -> dict:
+def unseen_check(cases: Cases, reference: dict, rule, start, bar: Progress) -> dict:
     """The trained rules run unchanged on other cases (not retrained): {strategy: {"wk_ratio_to_ride": [...],
-    "roll_ratio_to_handling": [...], "cases": [...]}}, each case against its own passive settings."""
-    reference = passive_references(cases)
+    "roll_ratio_to_handling": [...], "cases": [...]}}, each case against its own passive settings `reference`."""
     labels = [{"road_seed": seed, "sprung_mass_kg": mass} for seed, mass in cases.labels]
     out = {}
     for name, (fn, pp) in strategy_runs(cases, rule, start).items():
         out[name] = {**ratios(run_cases(cases, fn, pp, ("body_acceleration", "body_position"))[1], reference)}
         out[name]["cases"] = labels
     bar.update(note="unseen cases")
+    return out
+
+
+def ablation(case_sets: dict, rule: control.SwitchingRule, bar: Progress) -> dict:
+    """The 4s4-switching rule with each robustness lever taken out, on each set of cases (name -> (cases, passive
+    references)): {variant: {set: {"wk_ratio_to_ride": [...], "roll_ratio_to_handling": [...]}}}."""
+    variants = {
+        "as trained": rule,
+        "continuous hold": rule.replace(hold="continuous"),
+        "no damping release (t_d = 0)": rule.replace(damping_release_time=0.0),
+        "continuous hold, t_d = 0": rule.replace(hold="continuous", damping_release_time=0.0),
+    }
+    out = {}
+    for name, r in variants.items():
+        out[name] = {"rule": control.rule_json(r)}
+        for label, (cases, reference) in case_sets.items():
+            pp = with_rule(cases.params, r, len(cases.labels))
+            m = run_cases(cases, control.switching, pp, ("body_acceleration", "body_position"))[1]
+            out[name][label] = ratios(m, reference)
+        bar.update(note=f"ablation: {name}")
     return out
 
 
@@ -556,6 +589,18 @@ def _float_list(text: str) -> tuple[float, ...]:
     return values
 
 
+def trained_rule(path):
+    """(rule, history, selected step, start rule, start grid) of the `switching_parameters` of an earlier run's
+    JSON (`--rule`): its rules are run, not retrained."""
+    try:
+        data = json.loads(Path(path).read_text())["switching_parameters"]
+        base = control.SwitchingRule(hold=data.get("hold", "continuous"))
+        rule, start = control.rule_from_json(data, base), control.rule_from_json(data["initial"], base)
+    except (OSError, KeyError, ValueError, TypeError) as error:
+        raise _common.ExperimentError(f"--rule {path}: not a semi_active.py JSON ({error})") from None
+    return rule, data.get("history", []), data.get("selected_step"), start, data.get("start_grid")
+
+
 def _seed_list(text: str, flag: str) -> tuple[int, ...]:
     seeds = _float_list(text)
     if any(x != int(x) for x in seeds):
@@ -591,6 +636,17 @@ def main(argv=None) -> int:
         "--check-sprung-masses",
         default=None,
         help="sprung masses of the unseen check, kg (default --sprung-masses); either --check option runs it",
+    )
+    p.add_argument(
+        "--rule",
+        metavar="JSON",
+        default=None,
+        help="run the switching rules of an earlier run's JSON instead of training (with --check-*: other cases)",
+    )
+    p.add_argument(
+        "--ablation",
+        action="store_true",
+        help="also run the 4s4-switching rule without the cumulative hold and/or t_d (JSON 'ablation')",
     )
     p.add_argument("--objective", choices=OBJECTIVES, default="soft-max", help="how the training cases' J combine")
     p.add_argument(
@@ -668,7 +724,7 @@ def main(argv=None) -> int:
     outputs = ("body_acceleration", "body_position", "valves")
     if full:
         outputs += ("steering_angle", "lateral_acceleration", "planar_position")
-    with Progress(steps + 12 + check, f"semi-active ({args.vehicle})") as bar:
+    with Progress(steps + 12 + check + 4 * args.ablation, f"semi-active ({args.vehicle})") as bar:
         reference = passive_references(cases)
         bar.update(note="passive settings")
         openings = [1.0, 0.3, 0.1, 0.03, 0.01, 0.003, 0.001, 0.0]
@@ -676,9 +732,13 @@ def main(argv=None) -> int:
         bar.update(note="compromise curve")
         train_index = [labels.index(x) for x in training]
         train_reference = {k: {m: v[train_index] for m, v in d.items()} for k, d in reference.items()}
-        rule, history, best_step, start, grid = optimise(
-            cases.select(training), train_reference, FINAL, steps, bar, objective=args.objective
-        )
+        if args.rule is None:
+            rule, history, best_step, start, grid = optimise(
+                cases.select(training), train_reference, FINAL, steps, bar, objective=args.objective
+            )
+        else:
+            rule, history, best_step, start, grid = trained_rule(args.rule)
+            bar.update(note=f"rule of {args.rule}")
         per_case, histories, course = {}, {}, {}
         for name, (fn, pp) in strategy_runs(cases, rule, start).items():
             h, m = run_cases(cases, fn, pp, outputs)
@@ -713,9 +773,16 @@ def main(argv=None) -> int:
                 noise_seed=args.noise_seed,
             )
             path_metrics = run_cases(path_cases, control.switching, with_rule(path_cases.params, rule, n))[1]
-        unseen = None
+        unseen = lever_ablation = None
         if check:
-            unseen = unseen_check(make([(s, m) for s in check_seeds for m in check_masses]), rule, start, bar)
+            check_cases = make([(s, m) for s in check_seeds for m in check_masses])
+            check_reference = passive_references(check_cases)
+            unseen = unseen_check(check_cases, check_reference, rule, start, bar)
+        if args.ablation:
+            sets = {"cases": (cases, reference)}
+            if check:
+                sets["unseen"] = (check_cases, check_reference)
+            lever_ablation = ablation(sets, rule, bar)
 
     results = {name: {k: float(v[nominal_index]) for k, v in m.items()} for name, m in per_case.items()}
     nominal_reference = {
@@ -790,7 +857,9 @@ def main(argv=None) -> int:
         },
         "robustness": robustness,
         **({"unseen": unseen} if unseen is not None else {}),
+        **({"ablation": lever_ablation} if lever_ablation is not None else {}),
         "noise_seed": args.noise_seed,
+        "rule_from": args.rule,
         "cases": [{"road_seed": s, "sprung_mass_kg": m, "training": t} for (s, m), t in zip(labels, training_mask)],
         "compromise_curve": curve,
         "scenario": {
