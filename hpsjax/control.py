@@ -61,7 +61,10 @@ valve 3 closed, bypass valves closed (stiff spring, high damping); `ValveSetting
   its rate; `switching_signal`) exceeds an upper threshold; switch back to ride
   once s has stayed below a lower threshold for a hold time (hysteresis; the timer lives in the state). With
   `SwitchingRule.relaxed` the comparisons are sigmoids (see `switching_update`), so that the scenario metrics are
-  differentiable in the thresholds, the hold time, the gain and the sharpness.
+  differentiable in the thresholds, the hold time, the gain and the sharpness. `SwitchingRule.hold` chooses how
+  the hold is counted (uninterrupted, or cumulative since the last exceedance), `SwitchingRule.release_time` ramps
+  the return to ride, and `SwitchingRule.damping_release_time` keeps the bypass valves closed on a ramp of their
+  own after valve 3 reopens (`damping_update`).
 - `skyhook`: two-state (on-off) skyhook (Karnopp, Crosby & Harwood 1974): high damping (bypass valves closed)
   when v_body (v_body - v_wheel) > 0, else low damping; the spring stays in the ride setting (valve 3 open).
 - `relative_on_off`: the on-off damper of Rakheja & Sankar (1985), which uses only the suspension's relative
