@@ -683,6 +683,7 @@ def main(argv=None) -> int:
     check_seeds = _seed_list(args.check_seeds, "--check-seeds") if args.check_seeds else seeds
     check_masses = _float_list(args.check_sprung_masses) if args.check_sprung_masses else masses
     design = control.read_design(args.design)
+    given = trained_rule(args.rule) if args.rule is not None else None  # read before any simulation
     labels = [(s, m) for s in seeds for m in masses]
     training = training_labels(seeds, masses, nominal_mass)
     nominal = (seeds[0], nominal_mass)
@@ -745,7 +746,7 @@ def main(argv=None) -> int:
                 cases.select(training), train_reference, setup, steps, bar, objective=args.objective
             )
         else:
-            rule, history, best_step, start, grid = trained_rule(args.rule)
+            rule, history, best_step, start, grid = given
             bar.update(note=f"rule of {args.rule}")
         per_case, histories, course = {}, {}, {}
         for name, (fn, pp) in strategy_runs(cases, rule, start).items():
