@@ -500,6 +500,9 @@ def _simulate(
         commands, c_state = controller(meas, c_state, controller_params)
         k1 = layout.pack(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
 
+        # jitted: the three stages share one trace of the right-hand side (XLA inlines the calls), which cuts the
+        # full vehicle's tracing time
+        @jax.jit
         def rhs(y_stage, inputs):
             return layout.pack(derivatives(setup, layout.unpack(y_stage), *inputs, commands)[0])
 
