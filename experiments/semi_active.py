@@ -586,13 +586,13 @@ def plot(args, sc, histories, results, curve, prefix):
     _common.save_figure(fig, args.plot, f"{prefix}_ride_handling")
 
 
-def _float_list(text: str) -> tuple[float, ...]:
+def _float_list(text: str, flag: str) -> tuple[float, ...]:
     try:
         values = tuple(float(x) for x in text.split(","))
     except ValueError:
-        raise _common.ExperimentError(f"expected comma-separated numbers, got {text!r}") from None
+        raise _common.ExperimentError(f"{flag} expects comma-separated numbers, got {text!r}") from None
     if not values or not all(np.isfinite(values)) or min(values) <= 0:
-        raise _common.ExperimentError(f"expected positive numbers, got {text!r}")
+        raise _common.ExperimentError(f"{flag} expects positive numbers, got {text!r}")
     return values
 
 
@@ -609,7 +609,7 @@ def trained_rule(path):
 
 
 def _seed_list(text: str, flag: str) -> tuple[int, ...]:
-    seeds = _float_list(text)
+    seeds = _float_list(text, flag)
     if any(x != int(x) for x in seeds):
         raise _common.ExperimentError(f"{flag} must be whole numbers, got {text!r}")
     return tuple(int(x) for x in seeds)
@@ -676,12 +676,18 @@ def main(argv=None) -> int:
     default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
     seeds = _seed_list(args.seeds, "--seeds") if args.seeds else default_seeds
     nominal_mass = FULL_VEHICLE_NOMINAL_MASS if full else NOMINAL_MASS
-    masses = _float_list(args.sprung_masses) if args.sprung_masses else (FULL_VEHICLE_MASSES if full else SPRUNG_MASSES)
+    masses = (
+        _float_list(args.sprung_masses, "--sprung-masses (kg)")
+        if args.sprung_masses
+        else (FULL_VEHICLE_MASSES if full else SPRUNG_MASSES)
+    )
     if nominal_mass not in masses:
         masses = (*masses, nominal_mass)
     check = args.check_seeds is not None or args.check_sprung_masses is not None
     check_seeds = _seed_list(args.check_seeds, "--check-seeds") if args.check_seeds else seeds
-    check_masses = _float_list(args.check_sprung_masses) if args.check_sprung_masses else masses
+    check_masses = (
+        _float_list(args.check_sprung_masses, "--check-sprung-masses (kg)") if args.check_sprung_masses else masses
+    )
     design = control.read_design(args.design)
     given = trained_rule(args.rule) if args.rule is not None else None  # read before any simulation
     labels = [(s, m) for s in seeds for m in masses]

@@ -180,3 +180,26 @@ def test_command_line_errors(tmp_path, capsys):
     assert exit_info.value.code == 2
     assert _common.run(hysteresis.main, ["--amplitude", "1.0"]) == 2
     assert "amplitude" in capsys.readouterr().err
+
+
+def test_semi_active_options_refused_before_any_simulation(tmp_path, capsys):
+    """The unseen check's and the rule file's bad values end the script in one line (exit 2), before any run."""
+    import semi_active
+
+    not_json = tmp_path / "rule.json"
+    not_json.write_text("not json")
+    for args, word in (
+        (["--quick", "--check-seeds", "4.5"], "--check-seeds"),
+        (["--quick", "--check-sprung-masses", "heavy"], "--check-sprung-masses"),
+        (["--quick", "--rule", str(not_json)], "--rule"),
+        (["--quick", "--rule", str(tmp_path / "missing.json")], "missing.json"),
+    ):
+        assert _common_run(semi_active.main, args) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and word in err[0], (args, err)
+
+
+def _common_run(main, args):
+    import _common
+
+    return _common.run(main, args)
