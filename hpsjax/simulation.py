@@ -26,6 +26,7 @@ import numpy as np
 
 from hpsjax import full_vehicle, metrics
 from hpsjax._checks import check_positive, check_range, is_concrete
+from hpsjax._fusion import computed_once
 from hpsjax.full_vehicle import FullExcitation, FullSetup, FullVehicle
 from hpsjax.gas import polytropic_spring_rate
 from hpsjax.integrate import rk4_step
@@ -221,10 +222,15 @@ def derivatives(setup: Setup, y: VehicleState, road_height, road_rate, lateral_a
         gas_pressure, heating = s.gas.pressure_and_heating(mass, y.gas_volume, y.gas_temperature)
     pc, flows = cylinder_pressure(s, y.valves, gas_pressure, s.piston_area * compression_rate)
     end_stop = end_stop_force(s, compression + ch.static_offset)
-    strut_force = (pc - s.atmospheric_pressure) * s.piston_area + end_stop
+    # the strut and tyre forces enter several equations (and RK4's stage sums): computed once, not inside each
+    # consumer kernel (hpsjax._fusion; 1.5-1.7 x faster forward runs, docs/PERFORMANCE_NOTES.md)
+    strut_force = computed_once((pc - s.atmospheric_pressure) * s.piston_area + end_stop, body_mass[0])
 
     deflection = setup.static_tyre_force / v.tyre_stiffness + road_height - y.unsprung_position
-    tyre_force = jnp.maximum(v.tyre_stiffness * deflection + v.tyre_damping * (road_rate - y.unsprung_velocity), 0.0)
+    tyre_force = computed_once(
+        jnp.maximum(v.tyre_stiffness * deflection + v.tyre_damping * (road_rate - y.unsprung_velocity), 0.0),
+        body_mass[0],
+    )
 
     # divisions by parameters are multiplications by their (loop-invariant) reciprocals
     gravity = jnp.zeros_like(body_mass).at[0].set(body_mass[0] * GRAVITY)
