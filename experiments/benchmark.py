@@ -86,11 +86,9 @@ def sharded(masses):
 # Peak float64 rate assumed for this machine's CPU: AVX-512 with two FMA units per core, i.e. 2 x 8 lanes x 2 flops
 # = 32 flop/cycle/core, at the nominal clock (no turbo).
 FLOP_PER_CYCLE_FLOAT64 = 32
-#: The checkpointing schedule of the reverse-mode gradients (`simulate(..., checkpoint=...)`): one state per
-#: segment of 5 steps, each segment rerun once with its intermediates stored (1024 loads x 10,000 steps, one
-#: device, alternating in one process: 4.7 x the forward run against 5.5 x for the sqrt(N) segments of `True`
-#: and 6.2 x for "steps"); see docs/performance.md.
-REVERSE_CHECKPOINT = "residuals"
+#: The checkpointing schedule of the reverse-mode gradients (`simulate(..., checkpoint=...)`); see
+#: docs/performance.md for the measurements behind the choice.
+REVERSE_CHECKPOINT = True
 P = bc.PARAMETERS
 
 

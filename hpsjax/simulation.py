@@ -524,22 +524,13 @@ def _simulate(
     return Trajectory(history=history, final_state=layout.unpack(y_end), setup=setup)
 
 
-#: Steps per segment of the "residuals" checkpointing schedule (`simulate(..., checkpoint="residuals")`): 2 to 8
-#: steps measured within 2 % of each other (benchmark case, 1024 loads x 10,000 steps, one device), 25 steps 12 %
-#: slower (a longer segment's intermediates no longer stay in the cache).
-RESIDUAL_SEGMENT_STEPS = 5
-
-
 def segment_length(checkpoint: bool | str | int, n_steps: int) -> int | None:
     """Steps per checkpointed segment of `simulate(..., checkpoint=...)`; `None` stores every step's residuals.
 
-    `False` -> None; `True` or "segments" -> ceil(sqrt(N)); "steps" -> 1; "residuals" ->
-    min(`RESIDUAL_SEGMENT_STEPS`, N); an int k >= 1 -> min(k, N).
+    `False` -> None; `True` or "segments" -> ceil(sqrt(N)); "steps" -> 1; an int k >= 1 -> min(k, N).
     """
     if checkpoint is False or checkpoint is None:
         return None
-    if checkpoint == "residuals":
-        return min(RESIDUAL_SEGMENT_STEPS, n_steps)
     if checkpoint is True or checkpoint == "segments":
         return max(1, math.isqrt(n_steps - 1) + 1) if n_steps > 1 else 1
     if checkpoint == "steps":
@@ -547,7 +538,7 @@ def segment_length(checkpoint: bool | str | int, n_steps: int) -> int | None:
     if isinstance(checkpoint, (int, np.integer)) and not isinstance(checkpoint, bool) and checkpoint >= 1:
         return min(int(checkpoint), n_steps)
     raise ValueError(
-        f"checkpoint = {checkpoint!r} is not one of False, True, 'segments', 'steps', 'residuals' or an integer "
+        f"checkpoint = {checkpoint!r} is not one of False, True, 'segments', 'steps' or an integer "
         f"number of steps per segment >= 1"
     )
 
@@ -565,11 +556,8 @@ def checkpointed_scan(step: Callable, carry: Any, xs: Any, n_steps: int, checkpo
       step by step with the step recomputed, as for "steps". Memory O(N/k + k) carries (about 2 sqrt(N)), at
       the cost of one extra forward pass (Griewank & Walther, *Evaluating Derivatives*, 2nd ed., 2008, ch. 12).
       A remainder of N mod k steps is one more, shorter segment.
-    - "residuals" (k = `RESIDUAL_SEGMENT_STEPS`): one carry per segment of k steps; in the backward pass each
-      segment is rerun once, storing its steps' residuals, and differentiated without recomputing the steps
-      again. Memory O(N/k) carries plus one segment's residuals; one extra forward pass, and none per step.
-    Storing the residuals of a segment of sqrt(N) steps (100 at 10,000) was measured slower than both: they
-    no longer fit in the cache; at 2-8 steps per segment it is the fastest (docs/performance.md).
+    Storing the residuals of a whole segment and differentiating it without per-step recomputation was measured
+    slower than both (docs/performance.md): the step's residuals are many and cheap to recompute.
 
     `prevent_cse=False`: inside a scan the rematerialised step cannot be merged with the forward one, so
     `jax.checkpoint`'s optimisation barriers are not needed (JAX's documentation of `jax.checkpoint`).
@@ -577,14 +565,13 @@ def checkpointed_scan(step: Callable, carry: Any, xs: Any, n_steps: int, checkpo
     k = segment_length(checkpoint, n_steps)
     if k is None:
         return jax.lax.scan(step, carry, xs)
-    # "residuals": the steps inside a segment are not rematerialised again (their residuals are kept)
-    inner_step = step if checkpoint == "residuals" else jax.checkpoint(step, prevent_cse=False)
+    remat_step = jax.checkpoint(step, prevent_cse=False)
     if k == 1:
-        return jax.lax.scan(inner_step, carry, xs)
+        return jax.lax.scan(remat_step, carry, xs)
 
     @functools.partial(jax.checkpoint, prevent_cse=False)
     def segment(c, segment_xs):
-        return jax.lax.scan(inner_step, c, segment_xs)
+        return jax.lax.scan(remat_step, c, segment_xs)
 
     full = n_steps // k
     head = jax.tree_util.tree_map(lambda x: x[: full * k].reshape((full, k) + x.shape[1:]), xs)
@@ -647,12 +634,7 @@ def simulate(
             walked backwards step by step with each step recomputed (memory O(sqrt(N)) states, one extra
             forward run): the measured fastest for long runs and large batches, and the one to use with
             `jax.grad`; an int k: the same with segments of k steps; "steps": one state per step, each step
-            recomputed (O(N) states, no extra forward run); "residuals": the state at the start of each
-            segment of `RESIDUAL_SEGMENT_STEPS` steps, and in the backward pass each segment is rerun once with
-            its steps' intermediates stored and differentiated without further recomputation (O(N) states
-            plus one segment's intermediates; the fastest where N/5 states fit in memory: the benchmark's
-            1024 loads x 10,000 steps in 4.7 x the forward run against 5.5 x for `True`,
-            docs/performance.md). See `checkpointed_scan`.
+            recomputed (O(N) states, no extra forward run). See `checkpointed_scan`.
 
     Returns:
         A `Trajectory`: `final_state` (the `VehicleState` at t = N dt), `setup` (charges, static tyre forces) and

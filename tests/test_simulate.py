@@ -401,11 +401,10 @@ def test_metric_gradients_match_finite_differences():
     assert np.max(relative) < 1e-5, dict(zip(PARAMETER_NAMES, relative.max(axis=0)))
 
 
-@pytest.mark.parametrize("checkpoint", [True, "steps", 7, "residuals"])
+@pytest.mark.parametrize("checkpoint", [True, "steps", 7])
 def test_checkpointed_reverse_mode_equals_forward_mode(checkpoint):
     """Every reverse-mode schedule of `simulate(..., checkpoint=...)` gives the plain scan's values and the
-    forward-mode gradient to 1e-10 (400 steps: True is 20 segments of 20 steps; 7 leaves a remainder of 1;
-    "residuals" is 80 segments of 5 steps differentiated without per-step recomputation)."""
+    forward-mode gradient to 1e-10 (400 steps: True is 20 segments of 20 steps; 7 leaves a remainder of 1)."""
 
     def objective(p, checkpoint):
         tr = sim.simulate(
@@ -435,17 +434,15 @@ def test_checkpointed_reverse_mode_equals_forward_mode(checkpoint):
 
 
 def test_checkpoint_schedules():
-    assert [sim.segment_length(c, 10_000) for c in (False, True, "segments", "steps", "residuals", 64, 20_000)] == [
+    assert [sim.segment_length(c, 10_000) for c in (False, True, "segments", "steps", 64, 20_000)] == [
         None,
         100,
         100,
         1,
-        sim.RESIDUAL_SEGMENT_STEPS,
         64,
         10_000,
     ]
     assert sim.segment_length(True, 401) == 21 and sim.segment_length(True, 1) == 1
-    assert sim.segment_length("residuals", 3) == 3
     for bad in ("binomial", 0, -3, 2.5):
         with pytest.raises(ValueError, match="checkpoint = "):
             sim.simulate(QuarterCar(), GRADIENT_STRUT, GRADIENT_ROAD, GRADIENT_DT, checkpoint=bad)
