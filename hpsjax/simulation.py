@@ -134,6 +134,8 @@ class Measurements(NamedTuple):
     travel_velocity: m/s, shape (W,).
     steering_angle: the front wheels' road-wheel angle, rad (positive left; the full vehicle's open-loop steer plus
     the driver's), or `None` for the models without steering.
+    gas_pressure: the gas pressures of accumulators 1 and 2 at each strut, Pa, shape (W, 2) (pressure transducers),
+    or `None`.
     """
 
     time: jax.Array
@@ -143,6 +145,7 @@ class Measurements(NamedTuple):
     travel: jax.Array
     travel_velocity: jax.Array
     steering_angle: jax.Array | None = None
+    gas_pressure: jax.Array | None = None
 
 
 Controller = Callable[[Measurements, Any, Any], tuple[jax.Array, Any]]
@@ -496,6 +499,7 @@ def _simulate(
             travel=out["compression"],
             travel_velocity=out["compression_rate"],
             steering_angle=out.get("steering_angle"),
+            gas_pressure=out["gas_pressure"],
         )
         commands, c_state = controller(meas, c_state, controller_params)
         k1 = layout.pack(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
