@@ -180,6 +180,10 @@ class SensorModel:
             1.6 Hz corner). The body-fixed sensor's h_a phi'' term reaches 1-2 m/s^2 on a class C road in the stiff
             handling setting (roll and wheel-hop content at several Hz), which would hold the rule in handling;
             the steering channel makes up for the lag.
+        pressure_noise: on each accumulator gas-pressure transducer, Pa (1e4: 0.1 bar, 0.04 % of a 250 bar range).
+        pressure_low_pass_time_constant: tau_p of the first-order low-pass on the pressure difference across valve 3,
+            s (`SwitchingRule.release_pressure_rate`): the rule needs the quasi-static difference that valve 3
+            traps, not the damper's and the road's pressure ripple at the body and wheel-hop frequencies.
     """
 
     low_pass_time_constant: float = 0.005  # s
@@ -194,6 +198,8 @@ class SensorModel:
     accelerometer_height: float = 0.55  # m
     tilt_compensation: bool = _static(True)
     lateral_low_pass_time_constant: float = 0.1  # s
+    pressure_noise: float = 1e4  # Pa
+    pressure_low_pass_time_constant: float = 0.1  # s
 
     def noiseless(self) -> SensorModel:
         """The same filter without noise."""
@@ -206,6 +212,7 @@ class SensorModel:
             travel_velocity_noise=0.0,
             steering_noise=0.0,
             steering_rate_noise=0.0,
+            pressure_noise=0.0,
         )
 
 
@@ -233,6 +240,12 @@ class SwitchingRule:
             reconnecting accumulator 2, trapped at other pressures than accumulator 1, shifts the struts'
             equilibrium and would ring the ride setting's lightly damped heave mode (0.83 Hz on the roll plane);
             the high damping absorbs it. 0: the bypass valves follow the mode (`switching_update`).
+        release_pressure_rate: rho, Pa/s: valve 3 of each strut reopens no faster than the pressure difference
+            across it allows, |Delta p| times its opening rate at most rho: its handling fraction
+            v' = max(m', v - rho dt/|Delta p|), with Delta p the filtered difference p_1 - p_2 of the accumulators'
+            gas pressures (`valve3_update`). Where the pressures match, valve 3 follows the mode; where it has
+            trapped a large difference it cracks open and bleeds it off (1 bar in 1e5/rho s, 5 bar in 5e5/rho s).
+            0: valve 3 follows the mode.
         hold: "continuous" (the timer restarts whenever s rises above s_low: the hold is t_hold of uninterrupted
             time below) or "cumulative" (the timer counts every step below s_low since the last exceedance of
             s_high and restarts only there: a signal hovering around s_low, e.g. sensor noise on the settling after
@@ -250,6 +263,7 @@ class SwitchingRule:
     sharpness: float = 100.0  # (-)
     release_time: float = 0.0  # s
     damping_release_time: float = 0.0  # s
+    release_pressure_rate: float = 0.0  # Pa/s
     hold: str = _static("continuous")
     relaxed: bool = _static(False)
 
@@ -298,6 +312,7 @@ class ControllerParameters:
         check_positive("time_step", self.time_step, "s")
         check_positive("sensors.low_pass_time_constant", self.sensors.low_pass_time_constant, "s")
         check_positive("sensors.lateral_low_pass_time_constant", self.sensors.lateral_low_pass_time_constant, "s")
+        check_positive("sensors.pressure_low_pass_time_constant", self.sensors.pressure_low_pass_time_constant, "s")
         for name in (
             "vertical_acceleration_noise",
             "lateral_acceleration_noise",
@@ -306,6 +321,7 @@ class ControllerParameters:
             "travel_velocity_noise",
             "steering_noise",
             "steering_rate_noise",
+            "pressure_noise",
         ):
             check_range(f"sensors.{name}", getattr(self.sensors, name), "(SI)", lower=0.0, lower_inclusive=True)
         check_choice("sensors.lateral_accelerometer", self.sensors.lateral_accelerometer, LATERAL_ACCELEROMETERS)
@@ -337,6 +353,13 @@ class ControllerParameters:
             lower=0.0,
             lower_inclusive=True,
         )
+        check_range(
+            "switching.release_pressure_rate",
+            self.switching.release_pressure_rate,
+            "Pa/s",
+            lower=0.0,
+            lower_inclusive=True,
+        )
         check_choice("switching.hold", self.switching.hold, HOLD_MODES)
         check_range(
             "steering_acceleration_gain",
@@ -364,6 +387,8 @@ class ControllerState(NamedTuple):
     roll_rate: the true roll rate of the previous step (for the roll acceleration), rad/s.
     steering_input: the previous step's a_delta from the measured steering angle (for its rate), m/s^2.
     damping_fraction: the switching rule's damping mode (the bypass valves; `SwitchingRule.damping_release_time`).
+    pressure_difference: the filtered gas-pressure difference p_1 - p_2 across valve 3 of each strut, Pa, shape (W,).
+    valve3_fraction: valve 3's handling fraction at each strut (`valve3_update`), shape (W,).
     """
 
     step: jax.Array
@@ -376,13 +401,16 @@ class ControllerState(NamedTuple):
     roll_rate: jax.Array
     steering_input: jax.Array
     damping_fraction: jax.Array
+    pressure_difference: jax.Array
+    valve3_fraction: jax.Array
 
 
 class Sensed(NamedTuple):
     """What `sense` returns: the filtered measurements (the low-pass state; their `lateral_acceleration` is the
     accelerometer's reading), the measurements the controllers use (the same, with the tilt compensation applied to
     the lateral acceleration), the heave-velocity estimate (m/s), the filtered steering channel (m/s^2, m/s^3) and
-    the sensor model's roll angle (rad), true roll rate (rad/s) and the steering channel's raw a_delta (m/s^2)."""
+    the sensor model's roll angle (rad), true roll rate (rad/s), the steering channel's raw a_delta (m/s^2) and the
+    filtered pressure difference across valve 3 of each strut (Pa, shape (W,); zero without pressure measurements)."""
 
     filtered: Measurements
     measured: Measurements
@@ -391,6 +419,7 @@ class Sensed(NamedTuple):
     roll_angle: jax.Array
     roll_rate: jax.Array
     steering_input: jax.Array
+    pressure_difference: jax.Array
 
 
 def lateral_positions(vehicle) -> jax.Array:
@@ -445,6 +474,8 @@ def initial_state(n_struts: int) -> ControllerState:
         roll_rate=zero,
         steering_input=zero,
         damping_fraction=zero,
+        pressure_difference=jnp.zeros(n_struts),
+        valve3_fraction=jnp.zeros(n_struts),
     )
 
 
@@ -531,6 +562,14 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
         measured = filtered._replace(
             lateral_acceleration=filtered.lateral_acceleration - GRAVITY * jnp.sin(suspension_roll)
         )
+    pressure_difference = state.pressure_difference
+    if measurements.gas_pressure is not None:
+        gas = jnp.asarray(measurements.gas_pressure, dtype=float)
+        # its own key (fold_in, not a 7th split) so that the other channels' noise is the same as without it
+        noise = s.pressure_noise * jax.random.normal(jax.random.fold_in(key, 6), gas.shape, dtype=gas.dtype)
+        measured_difference = (gas[..., 0] + noise[..., 0]) - (gas[..., 1] + noise[..., 1])
+        alpha_pressure = -jnp.expm1(-dt / s.pressure_low_pass_time_constant)
+        pressure_difference = pressure_difference + alpha_pressure * (measured_difference - pressure_difference)
     tau = params.skyhook_leak_time_constant
     decay = jnp.exp(-dt / tau)
     heave_velocity = decay * state.heave_velocity + tau * (1.0 - decay) * filtered.vertical_acceleration
@@ -542,10 +581,18 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
         roll_angle=roll_angle,
         roll_rate=roll_rate,
         steering_input=steering_input,
+        pressure_difference=pressure_difference,
     )
 
 
-def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, time_below=None, damping_fraction=None):
+def _advance(
+    state: ControllerState,
+    sensed: Sensed,
+    handling_fraction=None,
+    time_below=None,
+    damping_fraction=None,
+    valve3_fraction=None,
+):
     return ControllerState(
         step=state.step + 1,
         filtered=sensed.filtered,
@@ -557,6 +604,8 @@ def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, tim
         roll_rate=sensed.roll_rate,
         steering_input=sensed.steering_input,
         damping_fraction=state.damping_fraction if damping_fraction is None else damping_fraction,
+        pressure_difference=sensed.pressure_difference,
+        valve3_fraction=state.valve3_fraction if valve3_fraction is None else valve3_fraction,
     )
 
 
@@ -653,6 +702,34 @@ def damping_update(mode, damping_fraction, rule: SwitchingRule, time_step):
     return _ramp_down(mode, damping_fraction, rule.damping_release_time, time_step)
 
 
+def valve3_update(mode, valve3_fraction, pressure_difference, rule: SwitchingRule, time_step):
+    """Valve 3's handling fraction at each strut, reopened no faster than the pressure difference across it allows:
+
+        v' = max(m', v - rho dt/|Delta p|),
+
+    i.e. |Delta p| times the opening rate of valve 3 stays below rho (`SwitchingRule.release_pressure_rate`), with m'
+    the new mode (`switching_update`, its own release ramp over t_r included) and Delta p the filtered gas-pressure
+    difference p_1 - p_2 across the strut's valve 3. Where the two sides match, the valve follows the mode; where
+    valve 3 has trapped a difference (it closed with the body rolled or heaved, e.g. between the two lane changes),
+    it opens in |Delta p|/rho, so the throttled valve bleeds the difference off instead of releasing it as a step of
+    the strut force. The rate never reaches zero (a difference that does not equalise cannot hold handling for
+    good), and the switch to handling stays a step (v' >= m'). rho = 0: v' = m'. The limit is continuous in rho
+    (differentiable almost everywhere, as the release ramp's max), so the relaxed rule takes it unchanged.
+
+    Args:
+        mode: m', the new mode (0 ride, 1 handling), scalar or shape (W,).
+        valve3_fraction: v, the previous handling fraction of each strut's valve 3, shape (W,).
+        pressure_difference: Delta p of each strut, Pa, shape (W,).
+        rule: its `release_pressure_rate` rho, Pa/s.
+        time_step: dt, s.
+    """
+    mode = jnp.broadcast_to(mode, jnp.shape(valve3_fraction))
+    rho = jnp.asarray(rule.release_pressure_rate, dtype=float)
+    # 1 Pa: below any transducer's resolution; keeps the division finite where the pressures match exactly
+    allowed = rho * time_step / jnp.maximum(jnp.abs(pressure_difference), 1.0)
+    return jnp.where(rho > 0, jnp.maximum(mode, valve3_fraction - allowed), mode)
+
+
 def _ramp_down(mode, previous, ramp_time, time_step):
     """The mode falling at most dt/ramp_time per step from `previous` (ramp_time = 0: unchanged)."""
     t_r = jnp.asarray(ramp_time, dtype=float)
@@ -672,7 +749,8 @@ def fixed(measurements: Measurements, state: ControllerState, params: Controller
 
 
 def _switching_modes(measurements: Measurements, state: ControllerState, params: ControllerParameters):
-    """(sensed, mode, timer, damping mode) of one step of the 4S4 rule (`switching_update`, `damping_update`)."""
+    """(sensed, mode, timer, damping mode, valve 3's fractions) of one step of the 4S4 rule (`switching_update`,
+    `damping_update`, `valve3_update`)."""
     sensed = sense(measurements, state, params)
     mode, timer = switching_update(
         switching_signal(sensed.measured, params.switching, sensed.steering),
@@ -682,16 +760,18 @@ def _switching_modes(measurements: Measurements, state: ControllerState, params:
         params.time_step,
     )
     damping = damping_update(mode, state.damping_fraction, params.switching, params.time_step)
-    return sensed, mode, timer, damping
+    valve3 = valve3_update(mode, state.valve3_fraction, sensed.pressure_difference, params.switching, params.time_step)
+    return sensed, mode, timer, damping, valve3
 
 
 def switching(measurements: Measurements, state: ControllerState, params: ControllerParameters):
     """The 4S4 ride/handling switching rule (`switching_update`) on the filtered, noisy measurements: valve 3 from
-    the mode, the bypass valves from the damping mode (`damping_update`; the mode itself when t_d = 0)."""
-    sensed, mode, timer, damping = _switching_modes(measurements, state, params)
+    the mode as released by `valve3_update` (the mode itself without a release pressure difference), the bypass
+    valves from the damping mode (`damping_update`; the mode itself when t_d = 0)."""
+    sensed, mode, timer, damping, valve3 = _switching_modes(measurements, state, params)
     w = measurements.travel.shape[0]
-    commands = _damping_commands(jnp.broadcast_to(damping, (w,)), params, mode)
-    return commands, _advance(state, sensed, mode, timer, damping)
+    commands = _damping_commands(jnp.broadcast_to(damping, (w,)), params, valve3)
+    return commands, _advance(state, sensed, mode, timer, damping, valve3)
 
 
 def body_velocity(filtered: Measurements, heave_velocity, params: ControllerParameters) -> jax.Array:
@@ -744,12 +824,12 @@ def relative_on_off(measurements: Measurements, state: ControllerState, params: 
 def switching_skyhook(measurements: Measurements, state: ControllerState, params: ControllerParameters):
     """The 4S4 rule for the spring and for damping in handling (the damping mode, `damping_update`); two-state
     skyhook on the bypass valves in ride."""
-    sensed, mode, timer, damping = _switching_modes(measurements, state, params)
+    sensed, mode, timer, damping, valve3 = _switching_modes(measurements, state, params)
     sky = skyhook_high_damping(
         body_velocity(sensed.measured, sensed.heave_velocity, params), sensed.measured.travel_velocity
     )
     high = damping + (1.0 - damping) * sky
-    return _damping_commands(high, params, mode), _advance(state, sensed, mode, timer, damping)
+    return _damping_commands(high, params, valve3), _advance(state, sensed, mode, timer, damping, valve3)
 
 
 CONTROLLERS = {
@@ -1288,7 +1368,8 @@ def scenario_objective(metrics_: dict, reference: dict, ride_weight: float = 0.5
 
 
 #: The switching rule's optimisable parameters, in the order of the unconstrained coordinates u of `to_rule`:
-#: the upper threshold, the ratio of the lower to the upper threshold, the hold time and the three gains.
+#: the upper threshold, the ratio of the lower to the upper threshold, the hold time, the three gains and the
+#: release pressure rate.
 SWITCHING_PARAMETERS = (
     "upper_threshold",
     "lower_ratio",
@@ -1296,10 +1377,17 @@ SWITCHING_PARAMETERS = (
     "roll_rate_gain",
     "steering_gain",
     "steering_rate_gain",
+    "release_pressure_rate",
 )
 
-#: Scales of the gains in `to_rule`: gain = scale softplus(u) (roll rate m/s^2 per rad/s, steering (-), its rate s).
-GAIN_SCALES = {"roll_rate_gain": 1.0, "steering_gain": 1.0, "steering_rate_gain": 0.1}
+#: Scales of the positive parameters in `to_rule`: value = scale softplus(u) (roll rate m/s^2 per rad/s, steering
+#: (-), its rate s, the release pressure rate Pa/s).
+GAIN_SCALES = {
+    "roll_rate_gain": 1.0,
+    "steering_gain": 1.0,
+    "steering_rate_gain": 0.1,
+    "release_pressure_rate": 1e5,
+}
 
 
 def _check_names(names) -> tuple[str, ...]:
@@ -1313,9 +1401,9 @@ def _check_names(names) -> tuple[str, ...]:
 
 
 def to_rule(u, base: SwitchingRule, names=SWITCHING_PARAMETERS) -> SwitchingRule:
-    """Unconstrained u -> rule: s_high = exp(u), s_low = s_high sigmoid(u), t_hold = exp(u), each gain
-    scale softplus(u) (`GAIN_SCALES`), one coordinate per name of `names` (a subset of `SWITCHING_PARAMETERS` with
-    the first three); the gains not named keep `base`'s values."""
+    """Unconstrained u -> rule: s_high = exp(u), s_low = s_high sigmoid(u), t_hold = exp(u), each gain and the
+    release pressure rate scale softplus(u) (`GAIN_SCALES`), one coordinate per name of `names` (a subset of
+    `SWITCHING_PARAMETERS` with the first three); those not named keep `base`'s values."""
     values = dict(zip(_check_names(names), u))
     upper = jnp.exp(values["upper_threshold"])
     gains = {k: GAIN_SCALES[k] * jax.nn.softplus(values[k]) for k in GAIN_SCALES if k in values}
@@ -1328,7 +1416,8 @@ def to_rule(u, base: SwitchingRule, names=SWITCHING_PARAMETERS) -> SwitchingRule
 
 
 def from_rule(rule: SwitchingRule, names=SWITCHING_PARAMETERS) -> jnp.ndarray:
-    """The unconstrained coordinates u of `rule` (inverse of `to_rule`); every named gain must be positive."""
+    """The unconstrained coordinates u of `rule` (inverse of `to_rule`); every named gain (and the release
+    pressure rate, if named) must be positive."""
     names = _check_names(names)
     ratio = float(rule.lower_threshold) / float(rule.upper_threshold)
     check_range("lower_threshold/upper_threshold", ratio, "(-)", lower=0.0, upper=1.0)
@@ -1356,6 +1445,7 @@ def rule_json(rule: SwitchingRule) -> dict:
         "sharpness": float(rule.sharpness),
         "release_time_s": float(rule.release_time),
         "damping_release_time_s": float(rule.damping_release_time),
+        "release_pressure_rate_Pa_s": float(rule.release_pressure_rate),
         "hold": rule.hold,
     }
 
@@ -1373,6 +1463,7 @@ def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRu
         sharpness=data.get("sharpness", base.sharpness),
         release_time=data.get("release_time_s", base.release_time),
         damping_release_time=data.get("damping_release_time_s", base.damping_release_time),
+        release_pressure_rate=data.get("release_pressure_rate_Pa_s", base.release_pressure_rate),
         hold=data.get("hold", base.hold),
     )
 
@@ -1512,4 +1603,5 @@ __all__ = [
     "switching_time",
     "switching_update",
     "to_rule",
+    "valve3_update",
 ]

@@ -246,6 +246,117 @@ def test_damping_release_keeps_the_bypass_valves_closed_after_valve_3_reopens():
 
 
 # ---------------------------------------------------------------------------------------------------------------
+# The pressure-matched release of valve 3
+
+
+def test_valve_3_reopens_only_as_fast_as_the_pressure_difference_across_it_allows():
+    # rho = 1 bar/s: released to ride (m' = 0), the matched strut's valve 3 follows at once, the strut with 5 bar
+    # trapped opens rho dt/5 bar = 0.04 % per step (5 s in all), one with 0.1 bar in 0.1 s (50 steps); a new
+    # exceedance (m' = 1) closes every valve at once; rho = 0 keeps today's behaviour (v' = m')
+    dt, rho = 2e-3, 1e5
+    rule = C.SwitchingRule(release_pressure_rate=rho)
+    dp = jnp.array([0.0, 5e5, 1e4])
+    v = C.valve3_update(jnp.asarray(0.0), jnp.ones(3), dp, rule, dt)
+    np.testing.assert_allclose(np.asarray(v), [0.0, 1 - 4e-4, 1 - 0.02], rtol=1e-12)
+    for _ in range(48):
+        v = C.valve3_update(jnp.asarray(0.0), v, dp, rule, dt)
+    assert float(v[2]) == pytest.approx(0.02, abs=1e-12) and float(v[1]) > 0.98
+    v = C.valve3_update(jnp.asarray(0.0), v, dp, rule, dt)
+    assert float(v[2]) == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_array_equal(np.asarray(C.valve3_update(jnp.asarray(1.0), v, dp, rule, dt)), [1.0, 1.0, 1.0])
+    off = C.valve3_update(jnp.asarray(0.25), jnp.ones(3), dp, rule.replace(release_pressure_rate=0.0), dt)
+    np.testing.assert_array_equal(np.asarray(off), [0.25, 0.25, 0.25])
+    # in the controller: the rule releases (timer at the hold, signal below s_low); the filtered gas-pressure
+    # difference p_1 - p_2 of each strut (Measurements.gas_pressure) holds the trapped strut's valve 3 nearly closed
+    sensors = C.SensorModel(pressure_low_pass_time_constant=1e-12).noiseless()
+    p = C.parameters(VEHICLE, dt, sensors=sensors, switching=C.SwitchingRule(hold_time=dt, release_pressure_rate=rho))
+    state = C.initial_state(2)._replace(
+        handling_fraction=jnp.ones(()),
+        damping_fraction=jnp.ones(()),
+        valve3_fraction=jnp.ones(2),
+        time_below=jnp.asarray(dt),
+    )
+    gas = jnp.array([[7.4e6, 7.4e6], [7.9e6, 7.4e6]])  # Pa: strut 1 matched, strut 2 with 5 bar across valve 3
+    meas = hand_measurements(jnp.zeros(2), jnp.zeros(2))._replace(gas_pressure=gas)
+    commands, new = C.switching(meas, state, p)
+    np.testing.assert_allclose(np.asarray(new.pressure_difference), [0.0, 5e5], atol=1e-3)
+    np.testing.assert_allclose(np.asarray(commands)[:, 2], [1.0, 4e-4], rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(commands)[:, :2], 1.0)  # the bypass valves follow the mode (t_d = 0)
+    assert float(new.handling_fraction) == 0.0
+    commands, _ = C.switching_skyhook(meas, state, p)
+    np.testing.assert_allclose(np.asarray(commands)[:, 2], [1.0, 4e-4], rtol=1e-9)
+    assert C.rule_from_json(C.rule_json(p.switching)).release_pressure_rate == rho
+
+
+def test_pressure_matched_release_in_a_simulation_delays_valve_3_on_the_trapped_difference():
+    # a lateral pulse closes valve 3 while the body rolls; the rule releases during the roll (short hold), so
+    # valve 3 reopens against the pressure difference it trapped. rho = 1 bar/s reopens it later than rho = 0;
+    # a rho far above any difference's rate (1e12 Pa/s) gives back rho = 0 (the measured pressures reach the rule:
+    # without them the difference would read 0 and every rho would equal rho = 0)
+    ex = pulse_excitation(n_steps=500, peak=4.0, road=False)
+    base = dict(upper_threshold=1.0, lower_threshold=0.9, hold_time=0.02, roll_rate_gain=0.0)
+    valves = {}
+    for rho in (0.0, 1e5, 1e12):
+        p = params(**base, release_pressure_rate=rho)
+        p = p.replace(sensors=p.sensors.noiseless())
+        valves[rho] = np.asarray(run(ex, C.switching, p).history["valves"])[:, 2]
+    closed = valves[0.0] < 0.5
+    assert closed.any() and not closed[:, -1].any()  # closed during the pulse, reopened by the end
+    np.testing.assert_allclose(valves[1e12], valves[0.0], atol=1e-9)
+    assert np.sum(valves[1e5] < 0.5) > np.sum(closed) + 10  # held closed longer
+
+
+def test_pressure_matched_release_gradients_match_central_differences():
+    # the relaxed rule with the release pressure rate on hand-made signals: a decaying swing of the switching
+    # signal and a trapped pressure difference that bleeds off; forward-mode gradients of the time valve 3 of the
+    # two struts spends closed, against central differences (float64)
+    dt = 2e-3
+    t = dt * np.arange(600)
+    signal = jnp.asarray(1.6 * np.exp(-t / 0.3) * np.abs(np.cos(2 * np.pi * t)) + 0.45 + 0.1 * np.sin(40 * t))
+    dp = jnp.asarray(
+        np.stack([4e5 * np.exp(-t / 0.4), -2e5 * np.exp(-t / 0.8)], axis=1) + 2e4 * np.sin(30 * t)[:, None]
+    )
+    names = ("upper_threshold", "lower_threshold", "hold_time", "release_time", "release_pressure_rate")
+    base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
+    x0 = jnp.array([1.0, 0.5, 0.2, 0.1, 2e5])
+
+    def f(x):
+        rule = base.replace(**dict(zip(names, x)))
+
+        def step(carry, inputs):
+            mode, timer, valve3 = carry
+            s, d = inputs
+            mode, timer = C.switching_update(s, mode, timer, rule, dt)
+            valve3 = C.valve3_update(mode, valve3, d, rule, dt)
+            return (mode, timer, valve3), jnp.sum(valve3)
+
+        return dt * jnp.sum(jax.lax.scan(step, (jnp.zeros(()), jnp.zeros(()), jnp.zeros(2)), (signal, dp))[1])
+
+    grad = np.asarray(jax.jit(jax.jacfwd(f))(x0))
+    f = jax.jit(f)
+    for i, name in enumerate(names):
+        h = 1e-5 * float(x0[i])
+        e = jnp.zeros(len(names)).at[i].set(h)
+        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
+        assert abs(fd * float(x0[i])) > 1e-3, name  # the parameter matters (elasticity, s)
+        assert abs(grad[i] - fd) <= 1e-5 * abs(fd), (name, grad[i], fd)
+
+
+@pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
+def test_a_bad_release_pressure_rate_or_pressure_sensor_is_refused_before_compiling(value):
+    with pytest.raises(
+        ValueError, match=r"switching.release_pressure_rate = .* Pa/s is outside the allowed range \[0, inf\) Pa/s"
+    ):
+        C.parameters(VEHICLE, DT, switching=C.SwitchingRule(release_pressure_rate=value))
+    with pytest.raises(ValueError, match=r"sensors.pressure_noise = .* \(SI\) is outside the allowed range"):
+        C.parameters(VEHICLE, DT, sensors=C.SensorModel(pressure_noise=value))
+    with pytest.raises(ValueError, match=r"sensors.pressure_low_pass_time_constant = .* s is outside"):
+        C.parameters(VEHICLE, DT, sensors=C.SensorModel(pressure_low_pass_time_constant=-abs(value)))
+    with pytest.raises(ValueError, match="switching.release_pressure_rate"):
+        C.from_rule(C.SwitchingRule(), ("upper_threshold", "lower_ratio", "hold_time", "release_pressure_rate"))
+
+
+# ---------------------------------------------------------------------------------------------------------------
 # Valve lag
 
 
@@ -488,6 +599,7 @@ def test_switching_rule_coordinates_round_trip():
         steering_gain=3.0,
         steering_rate_gain=0.05,
         sharpness=100.0,
+        release_pressure_rate=2e5,
     )
     for names in (C.SWITCHING_PARAMETERS, ("upper_threshold", "lower_ratio", "hold_time", "roll_rate_gain")):
         base = rule.replace(steering_gain=7.0) if "steering_gain" not in names else rule.replace(steering_gain=1.0)
@@ -496,6 +608,7 @@ def test_switching_rule_coordinates_round_trip():
             assert abs(float(getattr(back, name)) / getattr(rule, name) - 1) < 1e-12
         # a gain that is not named keeps the base's value
         assert float(back.steering_gain) == pytest.approx(3.0 if "steering_gain" in names else 7.0, rel=1e-12)
+        assert float(back.release_pressure_rate) == pytest.approx(2e5, rel=1e-12)
     assert C.rule_json(back)["hold_time_s"] == pytest.approx(0.7, rel=1e-12)
     assert C.rule_from_json(C.rule_json(rule)) == rule
     with pytest.raises(ValueError, match="names"):
@@ -520,6 +633,7 @@ def test_optimise_switching_descends_and_keeps_the_best_hard_iterate():
         roll_rate_gain=0.05,
         steering_gain=1.0,
         steering_rate_gain=0.02,
+        release_pressure_rate=1e5,
     )
     rule, history, best = C.optimise_switching(objective, start, 40, learning_rate=0.05)
     hard = [h["hard_objective"] for h in history]
