@@ -40,6 +40,9 @@ the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rul
 ramps t_r (`hpsjax.control.SwitchingRule.release_time`) of 0, 0.3 and 0.6 s, which Adam keeps; the damping
 release t_d (`SwitchingRule.damping_release_time`: the bypass valves stay closed on a ramp after valve 3 reopens)
 is 3 s on the roll plane and 0 or 3 s (the grid's choice) on the full vehicle (`Setup.damping_release_times`).
+`--release-pressure-rates [RATES]` also scores release pressure rates (`SwitchingRule.release_pressure_rate`:
+valve 3 reopens no faster than rate/|p_1 - p_2|) on the grid's best rule, and Adam tunes a nonzero one (off by
+default: it did not help, docs/guide/semi-active.md).
 The rule's hold is cumulative (`SwitchingRule.hold`: the release timer counts the time below the lower threshold
 since the last exceedance, so sensor noise around the threshold does not restart it). `strategies` reports the
 nominal case (first seed, 1200 kg; full vehicle: seed 1, 2400 kg); `robustness` every case, in the order of
@@ -61,7 +64,7 @@ Passive compromise curve: constant valve openings blended between the settings, 
 Usage: python experiments/semi_active.py [--quick] [--json OUT] [--plot DIR] [--design JSON] [--road-class C]
        [--vehicle roll-plane|full] [--road iso8608|belgian-paving] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350]
        [--steps N] [--levers] [--objective soft-max|mean] [--check-seeds 4,5,6] [--check-sprung-masses ...]
-       [--rule JSON] [--noise-seed N] [--ablation]
+       [--rule JSON] [--noise-seed N] [--ablation] [--release-pressure-rates [RATES]]
 """
 
 from __future__ import annotations
@@ -103,6 +106,10 @@ START_GRID = {
     "steering_gain": (1.0, 3.0, 10.0),
     "release_time": (0.0, 0.3, 0.6),  # s (`Setup.release_ramp`; not tuned by Adam)
 }
+#: The release pressure rates rho (`control.SwitchingRule.release_pressure_rate`: valve 3 opens no faster than
+#: rho/|Delta p|) that `--release-pressure-rates` without a value scores on the start grid's best rule: 0 (off),
+#: and 1, 3, 10 bar/s (a 1 bar difference bled off in 1, 0.33 and 0.1 s).
+RELEASE_PRESSURE_RATES = (0.0, 1e5, 3e5, 1e6)  # Pa/s
 #: `--objective`: how the training cases' J_i combine. "mean"; "soft-max": tau log(mean exp(J_i/tau)), a smooth
 #: worst case (within tau log(n) of the max), so a rule is not chosen for a low mean bought with one bad case.
 OBJECTIVES = ("mean", "soft-max")
@@ -134,6 +141,12 @@ class Setup:
     # 1.117 x with t_d = 0, 1.044 x with 3 s) while the training cases score within 0.1 % either way, so a grid
     # choice between them on the training cases is a coin toss (docs/guide/semi-active.md, The damping release).
     damping_release_times: tuple[float, ...] = (3.0,)
+    # `control.SwitchingRule.release_pressure_rate`s, Pa/s, tried on the start grid's best rule (`optimise`); Adam
+    # tunes the chosen one unless it is 0 (valve 3 follows the mode). Off by default (`--release-pressure-rates`
+    # adds them): on the roll plane's training cases every rate costs (the quick grid's J 1.0032 at 0 against
+    # 1.0081-1.0200), on the full vehicle's it ties (1.0257 at 10 bar/s against 1.0260 at 0) and leaves seed 5's
+    # Wk miss as it is (docs/guide/semi-active.md, The pressure-matched release)
+    release_pressure_rates: tuple[float, ...] = (0.0,)
 
 
 FINAL = Setup()
@@ -147,6 +160,7 @@ BASELINE = Setup(
     release_ramp=False,
     hold="continuous",
     damping_release_times=(0.0,),
+    release_pressure_rates=(0.0,),
 )
 
 # the scenario before issue 15's levers: path a_y without lateral lag, path accelerometer, 5 ms low-pass
@@ -166,13 +180,16 @@ LEVERS = {
 }
 
 
-def free_names(setup: Setup) -> tuple[str, ...]:
-    """The switching parameters the optimiser tunes under `setup` (`control.SWITCHING_PARAMETERS`)."""
+def free_names(setup: Setup, start: control.SwitchingRule | None = None) -> tuple[str, ...]:
+    """The switching parameters the optimiser tunes under `setup` (`control.SWITCHING_PARAMETERS`), with the
+    release pressure rate where the start rule has one."""
     names = ["upper_threshold", "lower_ratio", "hold_time"]
     if setup.roll_rate:
         names.append("roll_rate_gain")
     if setup.steering:
         names += ["steering_gain", "steering_rate_gain"]
+    if start is not None and float(start.release_pressure_rate) > 0:
+        names.append("release_pressure_rate")
     return tuple(names)
 
 
@@ -380,9 +397,9 @@ def cases_objective(cases: Cases, reference: dict, objective: str = "mean"):
     return fn
 
 
-def best_of_grid(cases: Cases, reference: dict, setup: Setup, objective: str = "mean"):
-    """The hard rules of `grid_rules` scored on `cases` (vmapped); (best rule, its J, every J)."""
-    rules = grid_rules(setup)
+def best_of_grid(cases: Cases, reference: dict, setup: Setup, objective: str = "mean", rules=None):
+    """The hard rules of `grid_rules` (or `rules`) scored on `cases` (vmapped); (best rule, its J, every J)."""
+    rules = grid_rules(setup) if rules is None else rules
     batched = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v, dtype=float) for v in x]), *rules)
     scores = np.asarray(jax.jit(jax.vmap(cases_objective(cases, reference, objective)))(batched))
     best = int(np.argmin(scores))
@@ -397,12 +414,21 @@ def optimise(
     if start is None:
         start, j, scores = best_of_grid(cases, reference, setup, objective)
         grid = {"rules": len(scores), "best_hard_objective": j, "best_rule": control.rule_json(start)}
+        if len(setup.release_pressure_rates) > 1:
+            # the release pressure rates on the grid's best rule (a second stage: 4 rules, not 4 x the grid)
+            rates = [start.replace(release_pressure_rate=rho) for rho in setup.release_pressure_rates]
+            start, j, rate_scores = best_of_grid(cases, reference, setup, objective, rates)
+            grid["release_pressure_rates"] = {
+                "rates_Pa_s": list(setup.release_pressure_rates),
+                "hard_objectives": [float(x) for x in rate_scores],
+                "chosen_Pa_s": float(start.release_pressure_rate),
+            }
         bar.update(note=f"start grid: best J {j:.4f}")
     rule, history, best_step = control.optimise_switching(
         cases_objective(cases, reference, objective),
         start,
         steps,
-        names=free_names(setup),
+        names=free_names(setup, start),
         progress=lambda note: bar.update(note=note),
     )
     return rule, history, best_step, start, grid
@@ -608,6 +634,16 @@ def trained_rule(path):
     return rule, data.get("history", []), data.get("selected_step"), start, data.get("start_grid")
 
 
+def _rate_list(text: str, flag: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise _common.ExperimentError(f"{flag} expects comma-separated numbers, got {text!r}") from None
+    if not values or not all(np.isfinite(values)) or min(values) < 0:
+        raise _common.ExperimentError(f"{flag} expects finite numbers >= 0, got {text!r}")
+    return values
+
+
 def _seed_list(text: str, flag: str) -> tuple[int, ...]:
     seeds = _float_list(text, flag)
     if any(x != int(x) for x in seeds):
@@ -655,6 +691,15 @@ def main(argv=None) -> int:
         action="store_true",
         help="also run the 4s4-switching rule without the cumulative hold and/or t_d (JSON 'ablation')",
     )
+    p.add_argument(
+        "--release-pressure-rates",
+        nargs="?",
+        const=",".join(f"{x:g}" for x in RELEASE_PRESSURE_RATES),
+        default=None,
+        metavar="RATES",
+        help="also score these release pressure rates in Pa/s (comma-separated, 0 = off) on the start grid's best "
+        f"rule (default off; without a value {','.join(f'{x:g}' for x in RELEASE_PRESSURE_RATES)})",
+    )
     p.add_argument("--objective", choices=OBJECTIVES, default="soft-max", help="how the training cases' J combine")
     p.add_argument(
         "--noise-seed",
@@ -673,6 +718,9 @@ def main(argv=None) -> int:
     steps = args.steps if args.steps is not None else (8 if args.quick else 12)
     full = args.vehicle == "full"
     setup = FULL_VEHICLE_FINAL if full else FINAL
+    if args.release_pressure_rates is not None:
+        rates = _rate_list(args.release_pressure_rates, "--release-pressure-rates (Pa/s)")
+        setup = dataclasses.replace(setup, release_pressure_rates=rates)
     default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
     seeds = _seed_list(args.seeds, "--seeds") if args.seeds else default_seeds
     nominal_mass = FULL_VEHICLE_NOMINAL_MASS if full else NOMINAL_MASS
