@@ -43,6 +43,10 @@ phi_s = -sum_i y_i x_i / sum_i y_i^2 (least squares over the strut travel transd
 y_i; (x_R - x_L)/s for the roll plane, 0 for a quarter car); the road's own cross-slope and the roll acceleration
 term stay in the reading.
 
+The pressure channel (`Measurements.gas_pressure`, both accumulators of each strut): the difference
+p_1 - p_2 across valve 3, with `SensorModel.pressure_noise` on each transducer and its own first-order low-pass
+(`SensorModel.pressure_low_pass_time_constant`), for `valve3_update`.
+
 The steering channel (`ControllerParameters.steering`): a production 4S4 can read the steering-wheel angle and rate,
 which lead the lateral acceleration by the vehicle's lateral response. The roll plane has no steering, so the
 steering signal comes with the scenario (`steering_signal`): the kinematic steer angle of the path,
@@ -63,8 +67,9 @@ valve 3 closed, bypass valves closed (stiff spring, high damping); `ValveSetting
   `SwitchingRule.relaxed` the comparisons are sigmoids (see `switching_update`), so that the scenario metrics are
   differentiable in the thresholds, the hold time, the gain and the sharpness. `SwitchingRule.hold` chooses how
   the hold is counted (uninterrupted, or cumulative since the last exceedance), `SwitchingRule.release_time` ramps
-  the return to ride, and `SwitchingRule.damping_release_time` keeps the bypass valves closed on a ramp of their
-  own after valve 3 reopens (`damping_update`).
+  the return to ride, `SwitchingRule.damping_release_time` keeps the bypass valves closed on a ramp of their
+  own after valve 3 reopens (`damping_update`), and `SwitchingRule.release_pressure_rate` reopens each strut's
+  valve 3 no faster than the pressure difference trapped across it allows (`valve3_update`; off by default).
 - `skyhook`: two-state (on-off) skyhook (Karnopp, Crosby & Harwood 1974): high damping (bypass valves closed)
   when v_body (v_body - v_wheel) > 0, else low damping; the spring stays in the ride setting (valve 3 open).
 - `relative_on_off`: the on-off damper of Rakheja & Sankar (1985), which uses only the suspension's relative
