@@ -108,7 +108,7 @@ import numpy as np
 import optax
 
 from hpsjax import metrics
-from hpsjax._checks import check_choice, check_positive, check_range
+from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
 from hpsjax.gas import GasModel
 from hpsjax.manoeuvre import DoubleLaneChange, double_lane_change, sample_lateral_acceleration
 from hpsjax.road import two_track_iso8608, sample_road
@@ -244,7 +244,9 @@ class SwitchingRule:
             d' = max(m', d - dt/t_d), so they stay (partly) closed for up to t_d after valve 3 starts to reopen:
             reconnecting accumulator 2, trapped at other pressures than accumulator 1, shifts the struts'
             equilibrium and would ring the ride setting's lightly damped heave mode (0.83 Hz on the roll plane);
-            the high damping absorbs it. 0: the bypass valves follow the mode (`switching_update`).
+            the high damping absorbs it. 0: the bypass valves follow the mode (`switching_update`). A scalar, or one
+            value per strut, shape (W,) (e.g. the full vehicle's front axle only: (3, 3, 0, 0) in the corner order
+            FL, FR, RL, RR).
         release_pressure_rate: rho, Pa/s: valve 3 of each strut reopens no faster than the pressure difference
             across it allows, |Delta p| times its opening rate at most rho: its handling fraction
             v' = max(m', v - rho dt/|Delta p|), with Delta p the filtered difference p_1 - p_2 of the accumulators'
@@ -267,7 +269,7 @@ class SwitchingRule:
     steering_rate_gain: float = 0.0  # s
     sharpness: float = 100.0  # (-)
     release_time: float = 0.0  # s
-    damping_release_time: float = 0.0  # s
+    damping_release_time: float | jax.Array = 0.0  # s, scalar or shape (W,)
     release_pressure_rate: float = 0.0  # Pa/s
     hold: str = _static("continuous")
     relaxed: bool = _static(False)
@@ -358,6 +360,15 @@ class ControllerParameters:
             lower=0.0,
             lower_inclusive=True,
         )
+        n_struts = np.shape(self.strut_lateral_positions)[0]
+        if is_concrete(self.switching.damping_release_time) and np.shape(self.switching.damping_release_time) not in (
+            (),
+            (n_struts,),
+        ):
+            raise ValueError(
+                f"switching.damping_release_time has shape {np.shape(self.switching.damping_release_time)}: "
+                f"expected a scalar or one value per strut, ({n_struts},), s"
+            )
         check_range(
             "switching.release_pressure_rate",
             self.switching.release_pressure_rate,
@@ -391,7 +402,8 @@ class ControllerState(NamedTuple):
     roll_angle: the body roll angle integrated from the true roll rate (the body-fixed sensor's tilt), rad.
     roll_rate: the true roll rate of the previous step (for the roll acceleration), rad/s.
     steering_input: the previous step's a_delta from the measured steering angle (for its rate), m/s^2.
-    damping_fraction: the switching rule's damping mode (the bypass valves; `SwitchingRule.damping_release_time`).
+    damping_fraction: the switching rule's damping mode of each strut's bypass valves, shape (W,)
+        (`SwitchingRule.damping_release_time`).
     pressure_difference: the filtered gas-pressure difference p_1 - p_2 across valve 3 of each strut, Pa, shape (W,).
     valve3_fraction: valve 3's handling fraction at each strut (`valve3_update`), shape (W,).
     """
@@ -478,7 +490,7 @@ def initial_state(n_struts: int) -> ControllerState:
         roll_angle=zero,
         roll_rate=zero,
         steering_input=zero,
-        damping_fraction=zero,
+        damping_fraction=jnp.zeros(n_struts),
         pressure_difference=jnp.zeros(n_struts),
         valve3_fraction=jnp.zeros(n_struts),
     )
@@ -700,8 +712,8 @@ def damping_update(mode, damping_fraction, rule: SwitchingRule, time_step):
 
     Args:
         mode: the new mode m' of `switching_update` (0 ride, 1 handling).
-        damping_fraction: the previous damping mode d.
-        rule: its `damping_release_time` t_d, s.
+        damping_fraction: the previous damping mode d, scalar or shape (W,).
+        rule: its `damping_release_time` t_d, s (scalar or one per strut, shape (W,)).
         time_step: dt, s.
     """
     return _ramp_down(mode, damping_fraction, rule.damping_release_time, time_step)
@@ -1449,10 +1461,20 @@ def rule_json(rule: SwitchingRule) -> dict:
         "steering_rate_gain_s": float(rule.steering_rate_gain),
         "sharpness": float(rule.sharpness),
         "release_time_s": float(rule.release_time),
-        "damping_release_time_s": float(rule.damping_release_time),
+        "damping_release_time_s": _json_number(rule.damping_release_time),
         "release_pressure_rate_Pa_s": float(rule.release_pressure_rate),
         "hold": rule.hold,
     }
+
+
+def _json_number(value):
+    """A float, or a list of floats for a per-strut value."""
+    array = np.asarray(value, dtype=float)
+    return float(array) if array.ndim == 0 else [float(x) for x in array]
+
+
+def _from_json_number(value):
+    return jnp.asarray(value, dtype=float) if isinstance(value, (list, tuple)) else value
 
 
 def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRule:
@@ -1467,7 +1489,7 @@ def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRu
         steering_rate_gain=data.get("steering_rate_gain_s", 0.0),
         sharpness=data.get("sharpness", base.sharpness),
         release_time=data.get("release_time_s", base.release_time),
-        damping_release_time=data.get("damping_release_time_s", base.damping_release_time),
+        damping_release_time=_from_json_number(data.get("damping_release_time_s", base.damping_release_time)),
         release_pressure_rate=data.get("release_pressure_rate_Pa_s", base.release_pressure_rate),
         hold=data.get("hold", base.hold),
     )

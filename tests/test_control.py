@@ -232,17 +232,30 @@ def test_damping_release_keeps_the_bypass_valves_closed_after_valve_3_reopens():
     # in the controller: released to ride, valve 3 commanded open, bypass valves still dt/t_d = 25 % open
     p = C.parameters(VEHICLE, dt, switching=rule, sensors=C.SensorModel().noiseless())
     state = C.initial_state(2)._replace(
-        handling_fraction=jnp.ones(()), damping_fraction=jnp.ones(()), time_below=jnp.asarray(dt)
+        handling_fraction=jnp.ones(()), damping_fraction=jnp.ones(2), time_below=jnp.asarray(dt)
     )
     commands, new = C.switching(hand_measurements(jnp.zeros(2), jnp.zeros(2)), state, p)
     np.testing.assert_allclose(np.asarray(commands), [[0.25, 0.25, 1.0]] * 2, atol=1e-12)
-    assert float(new.handling_fraction) == 0.0 and float(new.damping_fraction) == pytest.approx(0.75)
+    assert float(new.handling_fraction) == 0.0
+    np.testing.assert_allclose(np.asarray(new.damping_fraction), [0.75, 0.75], atol=1e-12)
     # the 4s4-skyhook variant holds the same damping floor under its skyhook commands
     commands, _ = C.switching_skyhook(hand_measurements(jnp.zeros(2), jnp.zeros(2)), state, p)
     assert np.all(np.asarray(commands)[:, :2] <= 0.25 + 1e-12) and np.all(np.asarray(commands)[:, 2] == 1.0)
     assert C.rule_from_json(C.rule_json(rule)).damping_release_time == t_d
     with pytest.raises(ValueError, match="damping_release_time"):
         C.parameters(VEHICLE, dt, switching=C.SwitchingRule(damping_release_time=-1.0))
+    # one t_d per strut (e.g. one axle of the full vehicle): the first strut ramps over 4 steps, the second follows
+    # the mode (t_d = 0); the commands and the JSON round trip keep the per-strut values
+    per_strut = rule.replace(damping_release_time=jnp.array([t_d, 0.0]))
+    p = C.parameters(VEHICLE, dt, switching=per_strut, sensors=C.SensorModel().noiseless())
+    commands, new = C.switching(hand_measurements(jnp.zeros(2), jnp.zeros(2)), state, p)
+    np.testing.assert_allclose(np.asarray(commands), [[0.25, 0.25, 1.0], [1.0, 1.0, 1.0]], atol=1e-12)
+    np.testing.assert_allclose(np.asarray(new.damping_fraction), [0.75, 0.0], atol=1e-12)
+    back = C.rule_from_json(C.rule_json(per_strut))
+    assert C.rule_json(per_strut)["damping_release_time_s"] == [t_d, 0.0]
+    np.testing.assert_array_equal(np.asarray(back.damping_release_time), [t_d, 0.0])
+    with pytest.raises(ValueError, match=r"switching.damping_release_time has shape \(3,\)"):
+        C.parameters(VEHICLE, dt, switching=rule.replace(damping_release_time=jnp.array([1.0, 1.0, 1.0])))
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -272,7 +285,7 @@ def test_valve_3_reopens_only_as_fast_as_the_pressure_difference_across_it_allow
     p = C.parameters(VEHICLE, dt, sensors=sensors, switching=C.SwitchingRule(hold_time=dt, release_pressure_rate=rho))
     state = C.initial_state(2)._replace(
         handling_fraction=jnp.ones(()),
-        damping_fraction=jnp.ones(()),
+        damping_fraction=jnp.ones(2),
         valve3_fraction=jnp.ones(2),
         time_below=jnp.asarray(dt),
     )
