@@ -39,7 +39,8 @@ normalised by its own passive settings; 1 = the ride setting's comfort and the h
 the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rule). The grid also tries release
 ramps t_r (`hpsjax.control.SwitchingRule.release_time`) of 0, 0.3 and 0.6 s, which Adam keeps; the damping
 release t_d (`SwitchingRule.damping_release_time`: the bypass valves stay closed on a ramp after valve 3 reopens)
-is 3 s on the roll plane and 0 or 3 s (the grid's choice) on the full vehicle (`Setup.damping_release_times`).
+is 3 s on the roll plane and 0 or 3 s (the grid's choice) on the full vehicle (`Setup.damping_release_times`;
+`--damping-release-times` gives others, per strut too, e.g. '0 3 3,3,0,0' adds the full vehicle's front axle alone).
 `--release-pressure-rates [RATES]` also scores release pressure rates (`SwitchingRule.release_pressure_rate`:
 valve 3 reopens no faster than rate/|p_1 - p_2|) on the grid's best rule, and Adam tunes a nonzero one (off by
 default: it did not help, docs/guide/semi-active.md).
@@ -65,6 +66,7 @@ Usage: python experiments/semi_active.py [--quick] [--json OUT] [--plot DIR] [--
        [--vehicle roll-plane|full] [--road iso8608|belgian-paving] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350]
        [--steps N] [--levers] [--objective soft-max|mean] [--check-seeds 4,5,6] [--check-sprung-masses ...]
        [--rule JSON] [--noise-seed N] [--ablation] [--release-pressure-rates [RATES]]
+       [--damping-release-times TIMES]
 """
 
 from __future__ import annotations
@@ -140,7 +142,7 @@ class Setup:
     # 3 s: the reconnection's heave ringing that it damps appears beyond the training loads (seed 6, 1400 kg: Wk
     # 1.117 x with t_d = 0, 1.044 x with 3 s) while the training cases score within 0.1 % either way, so a grid
     # choice between them on the training cases is a coin toss (docs/guide/semi-active.md, The damping release).
-    damping_release_times: tuple[float, ...] = (3.0,)
+    damping_release_times: tuple[float | tuple[float, ...], ...] = (3.0,)
     # `control.SwitchingRule.release_pressure_rate`s, Pa/s, tried on the start grid's best rule (`optimise`); Adam
     # tunes the chosen one unless it is 0 (valve 3 follows the mode). Off by default (`--release-pressure-rates`
     # adds them): on the roll plane's training cases every rate costs (the quick grid's J 1.0032 at 0 against
@@ -205,10 +207,14 @@ def rule_for(setup: Setup, rule: control.SwitchingRule) -> control.SwitchingRule
 
 def grid_rules(setup: Setup) -> list[control.SwitchingRule]:
     """The rules of `START_GRID` (the steering gain only where `setup` has the steering channel, the release
-    ramp only where it has `release_ramp`, the damping releases of `setup.damping_release_times`)."""
+    ramp only where it has `release_ramp`, the damping releases of `setup.damping_release_times`: where one of
+    them is per strut, every rule's t_d is an array of that length)."""
     gains = START_GRID["steering_gain"] if setup.steering else (0.0,)
     releases = START_GRID["release_time"] if setup.release_ramp else (0.0,)
     damping = setup.damping_release_times
+    lengths = {len(td) for td in damping if isinstance(td, tuple)}
+    if lengths:
+        damping = [jnp.broadcast_to(jnp.asarray(td, dtype=float), (max(lengths),)) for td in damping]
     return [
         rule_for(
             setup,
@@ -354,7 +360,7 @@ def run_cases(cases: Cases, controller, params, outputs=("body_acceleration", "b
 
 def with_rule(params, rule: control.SwitchingRule, n: int):
     """`params` (batched) with the same switching rule in every case."""
-    batched = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (n,)), rule)
+    batched = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (n, *jnp.shape(x))), rule)
     return params.replace(switching=batched)
 
 
@@ -634,6 +640,18 @@ def trained_rule(path):
     return rule, data.get("history", []), data.get("selected_step"), start, data.get("start_grid")
 
 
+def _damping_list(text: str, flag: str) -> tuple[float | tuple[float, ...], ...]:
+    """Space-separated damping release times, each a number or a comma-separated one per strut."""
+    entries = []
+    for entry in text.split():
+        values = _rate_list(entry, flag)
+        entries.append(values[0] if len(values) == 1 else values)
+    lengths = {len(e) for e in entries if isinstance(e, tuple)}
+    if not entries or len(lengths) > 1:
+        raise _common.ExperimentError(f"{flag} expects numbers or per-strut lists of one length, got {text!r}")
+    return tuple(entries)
+
+
 def _rate_list(text: str, flag: str) -> tuple[float, ...]:
     try:
         values = tuple(float(x) for x in text.split(","))
@@ -692,6 +710,13 @@ def main(argv=None) -> int:
         help="also run the 4s4-switching rule without the cumulative hold and/or t_d (JSON 'ablation')",
     )
     p.add_argument(
+        "--damping-release-times",
+        default=None,
+        metavar="TIMES",
+        help="the start grid's damping release times t_d in s, space-separated, each a number or one per strut "
+        "(comma-separated; full vehicle FL,FR,RL,RR), e.g. '0 3 3,3,0,0' (default: roll plane 3, full vehicle '0 3')",
+    )
+    p.add_argument(
         "--release-pressure-rates",
         nargs="?",
         const=",".join(f"{x:g}" for x in RELEASE_PRESSURE_RATES),
@@ -718,6 +743,9 @@ def main(argv=None) -> int:
     steps = args.steps if args.steps is not None else (8 if args.quick else 12)
     full = args.vehicle == "full"
     setup = FULL_VEHICLE_FINAL if full else FINAL
+    if args.damping_release_times is not None:
+        times = _damping_list(args.damping_release_times, "--damping-release-times (s)")
+        setup = dataclasses.replace(setup, damping_release_times=times)
     if args.release_pressure_rates is not None:
         rates = _rate_list(args.release_pressure_rates, "--release-pressure-rates (Pa/s)")
         setup = dataclasses.replace(setup, release_pressure_rates=rates)
