@@ -39,7 +39,11 @@ normalised by its own passive settings; 1 = the ride setting's comfort and the h
 the iterate whose *hard* rule scores best is kept (the vehicle runs the hard rule). The grid also tries release
 ramps t_r (`hpsjax.control.SwitchingRule.release_time`) of 0, 0.3 and 0.6 s, which Adam keeps; the damping
 release t_d (`SwitchingRule.damping_release_time`: the bypass valves stay closed on a ramp after valve 3 reopens)
-is 3 s on the roll plane and 0 or 3 s (the grid's choice) on the full vehicle (`Setup.damping_release_times`).
+is 3 s on the roll plane and 0 or 3 s (the grid's choice) on the full vehicle (`Setup.damping_release_times`;
+`--damping-release-times` gives others, per strut too, e.g. '0 3 3,3,0,0' adds the full vehicle's front axle alone).
+`--release-pressure-rates [RATES]` also scores release pressure rates (`SwitchingRule.release_pressure_rate`:
+valve 3 reopens no faster than rate/|p_1 - p_2|) on the grid's best rule, and Adam tunes a nonzero one (off by
+default: it did not help, docs/guide/semi-active.md).
 The rule's hold is cumulative (`SwitchingRule.hold`: the release timer counts the time below the lower threshold
 since the last exceedance, so sensor noise around the threshold does not restart it). `strategies` reports the
 nominal case (first seed, 1200 kg; full vehicle: seed 1, 2400 kg); `robustness` every case, in the order of
@@ -61,7 +65,8 @@ Passive compromise curve: constant valve openings blended between the settings, 
 Usage: python experiments/semi_active.py [--quick] [--json OUT] [--plot DIR] [--design JSON] [--road-class C]
        [--vehicle roll-plane|full] [--road iso8608|belgian-paving] [--seeds 1,2,3] [--sprung-masses 1050,1200,1350]
        [--steps N] [--levers] [--objective soft-max|mean] [--check-seeds 4,5,6] [--check-sprung-masses ...]
-       [--rule JSON] [--noise-seed N] [--ablation]
+       [--rule JSON] [--noise-seed N] [--ablation] [--release-pressure-rates [RATES]]
+       [--damping-release-times TIMES]
 """
 
 from __future__ import annotations
@@ -103,6 +108,10 @@ START_GRID = {
     "steering_gain": (1.0, 3.0, 10.0),
     "release_time": (0.0, 0.3, 0.6),  # s (`Setup.release_ramp`; not tuned by Adam)
 }
+#: The release pressure rates rho (`control.SwitchingRule.release_pressure_rate`: valve 3 opens no faster than
+#: rho/|Delta p|) that `--release-pressure-rates` without a value scores on the start grid's best rule: 0 (off),
+#: and 1, 3, 10 bar/s (a 1 bar difference bled off in 1, 0.33 and 0.1 s).
+RELEASE_PRESSURE_RATES = (0.0, 1e5, 3e5, 1e6)  # Pa/s
 #: `--objective`: how the training cases' J_i combine. "mean"; "soft-max": tau log(mean exp(J_i/tau)), a smooth
 #: worst case (within tau log(n) of the max), so a rule is not chosen for a low mean bought with one bad case.
 OBJECTIVES = ("mean", "soft-max")
@@ -133,7 +142,13 @@ class Setup:
     # 3 s: the reconnection's heave ringing that it damps appears beyond the training loads (seed 6, 1400 kg: Wk
     # 1.117 x with t_d = 0, 1.044 x with 3 s) while the training cases score within 0.1 % either way, so a grid
     # choice between them on the training cases is a coin toss (docs/guide/semi-active.md, The damping release).
-    damping_release_times: tuple[float, ...] = (3.0,)
+    damping_release_times: tuple[float | tuple[float, ...], ...] = (3.0,)
+    # `control.SwitchingRule.release_pressure_rate`s, Pa/s, tried on the start grid's best rule (`optimise`); Adam
+    # tunes the chosen one unless it is 0 (valve 3 follows the mode). Off by default (`--release-pressure-rates`
+    # adds them): on the roll plane's training cases every rate costs (the quick grid's J 1.0032 at 0 against
+    # 1.0081-1.0200), on the full vehicle's it ties (1.0257 at 10 bar/s against 1.0260 at 0) and leaves seed 5's
+    # Wk miss as it is (docs/guide/semi-active.md, The pressure-matched release)
+    release_pressure_rates: tuple[float, ...] = (0.0,)
 
 
 FINAL = Setup()
@@ -147,6 +162,7 @@ BASELINE = Setup(
     release_ramp=False,
     hold="continuous",
     damping_release_times=(0.0,),
+    release_pressure_rates=(0.0,),
 )
 
 # the scenario before issue 15's levers: path a_y without lateral lag, path accelerometer, 5 ms low-pass
@@ -166,13 +182,16 @@ LEVERS = {
 }
 
 
-def free_names(setup: Setup) -> tuple[str, ...]:
-    """The switching parameters the optimiser tunes under `setup` (`control.SWITCHING_PARAMETERS`)."""
+def free_names(setup: Setup, start: control.SwitchingRule | None = None) -> tuple[str, ...]:
+    """The switching parameters the optimiser tunes under `setup` (`control.SWITCHING_PARAMETERS`), with the
+    release pressure rate where the start rule has one."""
     names = ["upper_threshold", "lower_ratio", "hold_time"]
     if setup.roll_rate:
         names.append("roll_rate_gain")
     if setup.steering:
         names += ["steering_gain", "steering_rate_gain"]
+    if start is not None and float(start.release_pressure_rate) > 0:
+        names.append("release_pressure_rate")
     return tuple(names)
 
 
@@ -188,10 +207,14 @@ def rule_for(setup: Setup, rule: control.SwitchingRule) -> control.SwitchingRule
 
 def grid_rules(setup: Setup) -> list[control.SwitchingRule]:
     """The rules of `START_GRID` (the steering gain only where `setup` has the steering channel, the release
-    ramp only where it has `release_ramp`, the damping releases of `setup.damping_release_times`)."""
+    ramp only where it has `release_ramp`, the damping releases of `setup.damping_release_times`: where one of
+    them is per strut, every rule's t_d is an array of that length)."""
     gains = START_GRID["steering_gain"] if setup.steering else (0.0,)
     releases = START_GRID["release_time"] if setup.release_ramp else (0.0,)
     damping = setup.damping_release_times
+    lengths = {len(td) for td in damping if isinstance(td, tuple)}
+    if lengths:
+        damping = [jnp.broadcast_to(jnp.asarray(td, dtype=float), (max(lengths),)) for td in damping]
     return [
         rule_for(
             setup,
@@ -337,7 +360,7 @@ def run_cases(cases: Cases, controller, params, outputs=("body_acceleration", "b
 
 def with_rule(params, rule: control.SwitchingRule, n: int):
     """`params` (batched) with the same switching rule in every case."""
-    batched = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (n,)), rule)
+    batched = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (n, *jnp.shape(x))), rule)
     return params.replace(switching=batched)
 
 
@@ -380,9 +403,9 @@ def cases_objective(cases: Cases, reference: dict, objective: str = "mean"):
     return fn
 
 
-def best_of_grid(cases: Cases, reference: dict, setup: Setup, objective: str = "mean"):
-    """The hard rules of `grid_rules` scored on `cases` (vmapped); (best rule, its J, every J)."""
-    rules = grid_rules(setup)
+def best_of_grid(cases: Cases, reference: dict, setup: Setup, objective: str = "mean", rules=None):
+    """The hard rules of `grid_rules` (or `rules`) scored on `cases` (vmapped); (best rule, its J, every J)."""
+    rules = grid_rules(setup) if rules is None else rules
     batched = jax.tree_util.tree_map(lambda *x: jnp.stack([jnp.asarray(v, dtype=float) for v in x]), *rules)
     scores = np.asarray(jax.jit(jax.vmap(cases_objective(cases, reference, objective)))(batched))
     best = int(np.argmin(scores))
@@ -397,12 +420,21 @@ def optimise(
     if start is None:
         start, j, scores = best_of_grid(cases, reference, setup, objective)
         grid = {"rules": len(scores), "best_hard_objective": j, "best_rule": control.rule_json(start)}
+        if len(setup.release_pressure_rates) > 1:
+            # the release pressure rates on the grid's best rule (a second stage: 4 rules, not 4 x the grid)
+            rates = [start.replace(release_pressure_rate=rho) for rho in setup.release_pressure_rates]
+            start, j, rate_scores = best_of_grid(cases, reference, setup, objective, rates)
+            grid["release_pressure_rates"] = {
+                "rates_Pa_s": list(setup.release_pressure_rates),
+                "hard_objectives": [float(x) for x in rate_scores],
+                "chosen_Pa_s": float(start.release_pressure_rate),
+            }
         bar.update(note=f"start grid: best J {j:.4f}")
     rule, history, best_step = control.optimise_switching(
         cases_objective(cases, reference, objective),
         start,
         steps,
-        names=free_names(setup),
+        names=free_names(setup, start),
         progress=lambda note: bar.update(note=note),
     )
     return rule, history, best_step, start, grid
@@ -608,6 +640,28 @@ def trained_rule(path):
     return rule, data.get("history", []), data.get("selected_step"), start, data.get("start_grid")
 
 
+def _damping_list(text: str, flag: str) -> tuple[float | tuple[float, ...], ...]:
+    """Space-separated damping release times, each a number or a comma-separated one per strut."""
+    entries = []
+    for entry in text.split():
+        values = _rate_list(entry, flag)
+        entries.append(values[0] if len(values) == 1 else values)
+    lengths = {len(e) for e in entries if isinstance(e, tuple)}
+    if not entries or len(lengths) > 1:
+        raise _common.ExperimentError(f"{flag} expects numbers or per-strut lists of one length, got {text!r}")
+    return tuple(entries)
+
+
+def _rate_list(text: str, flag: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise _common.ExperimentError(f"{flag} expects comma-separated numbers, got {text!r}") from None
+    if not values or not all(np.isfinite(values)) or min(values) < 0:
+        raise _common.ExperimentError(f"{flag} expects finite numbers >= 0, got {text!r}")
+    return values
+
+
 def _seed_list(text: str, flag: str) -> tuple[int, ...]:
     seeds = _float_list(text, flag)
     if any(x != int(x) for x in seeds):
@@ -655,6 +709,22 @@ def main(argv=None) -> int:
         action="store_true",
         help="also run the 4s4-switching rule without the cumulative hold and/or t_d (JSON 'ablation')",
     )
+    p.add_argument(
+        "--damping-release-times",
+        default=None,
+        metavar="TIMES",
+        help="the start grid's damping release times t_d in s, space-separated, each a number or one per strut "
+        "(comma-separated; full vehicle FL,FR,RL,RR), e.g. '0 3 3,3,0,0' (default: roll plane 3, full vehicle '0 3')",
+    )
+    p.add_argument(
+        "--release-pressure-rates",
+        nargs="?",
+        const=",".join(f"{x:g}" for x in RELEASE_PRESSURE_RATES),
+        default=None,
+        metavar="RATES",
+        help="also score these release pressure rates in Pa/s (comma-separated, 0 = off) on the start grid's best "
+        f"rule (default off; without a value {','.join(f'{x:g}' for x in RELEASE_PRESSURE_RATES)})",
+    )
     p.add_argument("--objective", choices=OBJECTIVES, default="soft-max", help="how the training cases' J combine")
     p.add_argument(
         "--noise-seed",
@@ -673,6 +743,12 @@ def main(argv=None) -> int:
     steps = args.steps if args.steps is not None else (8 if args.quick else 12)
     full = args.vehicle == "full"
     setup = FULL_VEHICLE_FINAL if full else FINAL
+    if args.damping_release_times is not None:
+        times = _damping_list(args.damping_release_times, "--damping-release-times (s)")
+        setup = dataclasses.replace(setup, damping_release_times=times)
+    if args.release_pressure_rates is not None:
+        rates = _rate_list(args.release_pressure_rates, "--release-pressure-rates (Pa/s)")
+        setup = dataclasses.replace(setup, release_pressure_rates=rates)
     default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
     seeds = _seed_list(args.seeds, "--seeds") if args.seeds else default_seeds
     nominal_mass = FULL_VEHICLE_NOMINAL_MASS if full else NOMINAL_MASS

@@ -43,6 +43,10 @@ phi_s = -sum_i y_i x_i / sum_i y_i^2 (least squares over the strut travel transd
 y_i; (x_R - x_L)/s for the roll plane, 0 for a quarter car); the road's own cross-slope and the roll acceleration
 term stay in the reading.
 
+The pressure channel (`Measurements.gas_pressure`, both accumulators of each strut): the difference
+p_1 - p_2 across valve 3, with `SensorModel.pressure_noise` on each transducer and its own first-order low-pass
+(`SensorModel.pressure_low_pass_time_constant`), for `valve3_update`.
+
 The steering channel (`ControllerParameters.steering`): a production 4S4 can read the steering-wheel angle and rate,
 which lead the lateral acceleration by the vehicle's lateral response. The roll plane has no steering, so the
 steering signal comes with the scenario (`steering_signal`): the kinematic steer angle of the path,
@@ -63,8 +67,9 @@ valve 3 closed, bypass valves closed (stiff spring, high damping); `ValveSetting
   `SwitchingRule.relaxed` the comparisons are sigmoids (see `switching_update`), so that the scenario metrics are
   differentiable in the thresholds, the hold time, the gain and the sharpness. `SwitchingRule.hold` chooses how
   the hold is counted (uninterrupted, or cumulative since the last exceedance), `SwitchingRule.release_time` ramps
-  the return to ride, and `SwitchingRule.damping_release_time` keeps the bypass valves closed on a ramp of their
-  own after valve 3 reopens (`damping_update`).
+  the return to ride, `SwitchingRule.damping_release_time` keeps the bypass valves closed on a ramp of their
+  own after valve 3 reopens (`damping_update`), and `SwitchingRule.release_pressure_rate` reopens each strut's
+  valve 3 no faster than the pressure difference trapped across it allows (`valve3_update`; off by default).
 - `skyhook`: two-state (on-off) skyhook (Karnopp, Crosby & Harwood 1974): high damping (bypass valves closed)
   when v_body (v_body - v_wheel) > 0, else low damping; the spring stays in the ride setting (valve 3 open).
 - `relative_on_off`: the on-off damper of Rakheja & Sankar (1985), which uses only the suspension's relative
@@ -103,7 +108,7 @@ import numpy as np
 import optax
 
 from hpsjax import metrics
-from hpsjax._checks import check_choice, check_positive, check_range
+from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
 from hpsjax.gas import GasModel
 from hpsjax.manoeuvre import DoubleLaneChange, double_lane_change, sample_lateral_acceleration
 from hpsjax.road import two_track_iso8608, sample_road
@@ -180,6 +185,10 @@ class SensorModel:
             1.6 Hz corner). The body-fixed sensor's h_a phi'' term reaches 1-2 m/s^2 on a class C road in the stiff
             handling setting (roll and wheel-hop content at several Hz), which would hold the rule in handling;
             the steering channel makes up for the lag.
+        pressure_noise: on each accumulator gas-pressure transducer, Pa (1e4: 0.1 bar, 0.04 % of a 250 bar range).
+        pressure_low_pass_time_constant: tau_p of the first-order low-pass on the pressure difference across valve 3,
+            s (`SwitchingRule.release_pressure_rate`): the rule needs the quasi-static difference that valve 3
+            traps, not the damper's and the road's pressure ripple at the body and wheel-hop frequencies.
     """
 
     low_pass_time_constant: float = 0.005  # s
@@ -194,6 +203,8 @@ class SensorModel:
     accelerometer_height: float = 0.55  # m
     tilt_compensation: bool = _static(True)
     lateral_low_pass_time_constant: float = 0.1  # s
+    pressure_noise: float = 1e4  # Pa
+    pressure_low_pass_time_constant: float = 0.1  # s
 
     def noiseless(self) -> SensorModel:
         """The same filter without noise."""
@@ -206,6 +217,7 @@ class SensorModel:
             travel_velocity_noise=0.0,
             steering_noise=0.0,
             steering_rate_noise=0.0,
+            pressure_noise=0.0,
         )
 
 
@@ -232,7 +244,15 @@ class SwitchingRule:
             d' = max(m', d - dt/t_d), so they stay (partly) closed for up to t_d after valve 3 starts to reopen:
             reconnecting accumulator 2, trapped at other pressures than accumulator 1, shifts the struts'
             equilibrium and would ring the ride setting's lightly damped heave mode (0.83 Hz on the roll plane);
-            the high damping absorbs it. 0: the bypass valves follow the mode (`switching_update`).
+            the high damping absorbs it. 0: the bypass valves follow the mode (`switching_update`). A scalar, or one
+            value per strut, shape (W,) (e.g. the full vehicle's front axle only: (3, 3, 0, 0) in the corner order
+            FL, FR, RL, RR).
+        release_pressure_rate: rho, Pa/s: valve 3 of each strut reopens no faster than the pressure difference
+            across it allows, |Delta p| times its opening rate at most rho: its handling fraction
+            v' = max(m', v - rho dt/|Delta p|), with Delta p the filtered difference p_1 - p_2 of the accumulators'
+            gas pressures (`valve3_update`). Where the pressures match, valve 3 follows the mode; where it has
+            trapped a large difference it cracks open and bleeds it off (1 bar in 1e5/rho s, 5 bar in 5e5/rho s).
+            0: valve 3 follows the mode.
         hold: "continuous" (the timer restarts whenever s rises above s_low: the hold is t_hold of uninterrupted
             time below) or "cumulative" (the timer counts every step below s_low since the last exceedance of
             s_high and restarts only there: a signal hovering around s_low, e.g. sensor noise on the settling after
@@ -249,7 +269,8 @@ class SwitchingRule:
     steering_rate_gain: float = 0.0  # s
     sharpness: float = 100.0  # (-)
     release_time: float = 0.0  # s
-    damping_release_time: float = 0.0  # s
+    damping_release_time: float | jax.Array = 0.0  # s, scalar or shape (W,)
+    release_pressure_rate: float = 0.0  # Pa/s
     hold: str = _static("continuous")
     relaxed: bool = _static(False)
 
@@ -298,6 +319,7 @@ class ControllerParameters:
         check_positive("time_step", self.time_step, "s")
         check_positive("sensors.low_pass_time_constant", self.sensors.low_pass_time_constant, "s")
         check_positive("sensors.lateral_low_pass_time_constant", self.sensors.lateral_low_pass_time_constant, "s")
+        check_positive("sensors.pressure_low_pass_time_constant", self.sensors.pressure_low_pass_time_constant, "s")
         for name in (
             "vertical_acceleration_noise",
             "lateral_acceleration_noise",
@@ -306,6 +328,7 @@ class ControllerParameters:
             "travel_velocity_noise",
             "steering_noise",
             "steering_rate_noise",
+            "pressure_noise",
         ):
             check_range(f"sensors.{name}", getattr(self.sensors, name), "(SI)", lower=0.0, lower_inclusive=True)
         check_choice("sensors.lateral_accelerometer", self.sensors.lateral_accelerometer, LATERAL_ACCELEROMETERS)
@@ -337,6 +360,22 @@ class ControllerParameters:
             lower=0.0,
             lower_inclusive=True,
         )
+        n_struts = np.shape(self.strut_lateral_positions)[0]
+        if is_concrete(self.switching.damping_release_time) and np.shape(self.switching.damping_release_time) not in (
+            (),
+            (n_struts,),
+        ):
+            raise ValueError(
+                f"switching.damping_release_time has shape {np.shape(self.switching.damping_release_time)}: "
+                f"expected a scalar or one value per strut, ({n_struts},), s"
+            )
+        check_range(
+            "switching.release_pressure_rate",
+            self.switching.release_pressure_rate,
+            "Pa/s",
+            lower=0.0,
+            lower_inclusive=True,
+        )
         check_choice("switching.hold", self.switching.hold, HOLD_MODES)
         check_range(
             "steering_acceleration_gain",
@@ -363,7 +402,10 @@ class ControllerState(NamedTuple):
     roll_angle: the body roll angle integrated from the true roll rate (the body-fixed sensor's tilt), rad.
     roll_rate: the true roll rate of the previous step (for the roll acceleration), rad/s.
     steering_input: the previous step's a_delta from the measured steering angle (for its rate), m/s^2.
-    damping_fraction: the switching rule's damping mode (the bypass valves; `SwitchingRule.damping_release_time`).
+    damping_fraction: the switching rule's damping mode of each strut's bypass valves, shape (W,)
+        (`SwitchingRule.damping_release_time`).
+    pressure_difference: the filtered gas-pressure difference p_1 - p_2 across valve 3 of each strut, Pa, shape (W,).
+    valve3_fraction: valve 3's handling fraction at each strut (`valve3_update`), shape (W,).
     """
 
     step: jax.Array
@@ -376,13 +418,16 @@ class ControllerState(NamedTuple):
     roll_rate: jax.Array
     steering_input: jax.Array
     damping_fraction: jax.Array
+    pressure_difference: jax.Array
+    valve3_fraction: jax.Array
 
 
 class Sensed(NamedTuple):
     """What `sense` returns: the filtered measurements (the low-pass state; their `lateral_acceleration` is the
     accelerometer's reading), the measurements the controllers use (the same, with the tilt compensation applied to
     the lateral acceleration), the heave-velocity estimate (m/s), the filtered steering channel (m/s^2, m/s^3) and
-    the sensor model's roll angle (rad), true roll rate (rad/s) and the steering channel's raw a_delta (m/s^2)."""
+    the sensor model's roll angle (rad), true roll rate (rad/s), the steering channel's raw a_delta (m/s^2) and the
+    filtered pressure difference across valve 3 of each strut (Pa, shape (W,); zero without pressure measurements)."""
 
     filtered: Measurements
     measured: Measurements
@@ -391,6 +436,7 @@ class Sensed(NamedTuple):
     roll_angle: jax.Array
     roll_rate: jax.Array
     steering_input: jax.Array
+    pressure_difference: jax.Array
 
 
 def lateral_positions(vehicle) -> jax.Array:
@@ -444,7 +490,9 @@ def initial_state(n_struts: int) -> ControllerState:
         roll_angle=zero,
         roll_rate=zero,
         steering_input=zero,
-        damping_fraction=zero,
+        damping_fraction=jnp.zeros(n_struts),
+        pressure_difference=jnp.zeros(n_struts),
+        valve3_fraction=jnp.zeros(n_struts),
     )
 
 
@@ -531,6 +579,14 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
         measured = filtered._replace(
             lateral_acceleration=filtered.lateral_acceleration - GRAVITY * jnp.sin(suspension_roll)
         )
+    pressure_difference = state.pressure_difference
+    if measurements.gas_pressure is not None:
+        gas = jnp.asarray(measurements.gas_pressure, dtype=float)
+        # its own key (fold_in, not a 7th split) so that the other channels' noise is the same as without it
+        noise = s.pressure_noise * jax.random.normal(jax.random.fold_in(key, 6), gas.shape, dtype=gas.dtype)
+        measured_difference = (gas[..., 0] + noise[..., 0]) - (gas[..., 1] + noise[..., 1])
+        alpha_pressure = -jnp.expm1(-dt / s.pressure_low_pass_time_constant)
+        pressure_difference = pressure_difference + alpha_pressure * (measured_difference - pressure_difference)
     tau = params.skyhook_leak_time_constant
     decay = jnp.exp(-dt / tau)
     heave_velocity = decay * state.heave_velocity + tau * (1.0 - decay) * filtered.vertical_acceleration
@@ -542,10 +598,18 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
         roll_angle=roll_angle,
         roll_rate=roll_rate,
         steering_input=steering_input,
+        pressure_difference=pressure_difference,
     )
 
 
-def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, time_below=None, damping_fraction=None):
+def _advance(
+    state: ControllerState,
+    sensed: Sensed,
+    handling_fraction=None,
+    time_below=None,
+    damping_fraction=None,
+    valve3_fraction=None,
+):
     return ControllerState(
         step=state.step + 1,
         filtered=sensed.filtered,
@@ -557,6 +621,8 @@ def _advance(state: ControllerState, sensed: Sensed, handling_fraction=None, tim
         roll_rate=sensed.roll_rate,
         steering_input=sensed.steering_input,
         damping_fraction=state.damping_fraction if damping_fraction is None else damping_fraction,
+        pressure_difference=sensed.pressure_difference,
+        valve3_fraction=state.valve3_fraction if valve3_fraction is None else valve3_fraction,
     )
 
 
@@ -646,11 +712,39 @@ def damping_update(mode, damping_fraction, rule: SwitchingRule, time_step):
 
     Args:
         mode: the new mode m' of `switching_update` (0 ride, 1 handling).
-        damping_fraction: the previous damping mode d.
-        rule: its `damping_release_time` t_d, s.
+        damping_fraction: the previous damping mode d, scalar or shape (W,).
+        rule: its `damping_release_time` t_d, s (scalar or one per strut, shape (W,)).
         time_step: dt, s.
     """
     return _ramp_down(mode, damping_fraction, rule.damping_release_time, time_step)
+
+
+def valve3_update(mode, valve3_fraction, pressure_difference, rule: SwitchingRule, time_step):
+    """Valve 3's handling fraction at each strut, reopened no faster than the pressure difference across it allows:
+
+        v' = max(m', v - rho dt/|Delta p|),
+
+    i.e. |Delta p| times the opening rate of valve 3 stays below rho (`SwitchingRule.release_pressure_rate`), with m'
+    the new mode (`switching_update`, its own release ramp over t_r included) and Delta p the filtered gas-pressure
+    difference p_1 - p_2 across the strut's valve 3. Where the two sides match, the valve follows the mode; where
+    valve 3 has trapped a difference (it closed with the body rolled or heaved, e.g. between the two lane changes),
+    it opens in |Delta p|/rho, so the throttled valve bleeds the difference off instead of releasing it as a step of
+    the strut force. The rate never reaches zero (a difference that does not equalise cannot hold handling for
+    good), and the switch to handling stays a step (v' >= m'). rho = 0: v' = m'. The limit is continuous in rho
+    (differentiable almost everywhere, as the release ramp's max), so the relaxed rule takes it unchanged.
+
+    Args:
+        mode: m', the new mode (0 ride, 1 handling), scalar or shape (W,).
+        valve3_fraction: v, the previous handling fraction of each strut's valve 3, shape (W,).
+        pressure_difference: Delta p of each strut, Pa, shape (W,).
+        rule: its `release_pressure_rate` rho, Pa/s.
+        time_step: dt, s.
+    """
+    mode = jnp.broadcast_to(mode, jnp.shape(valve3_fraction))
+    rho = jnp.asarray(rule.release_pressure_rate, dtype=float)
+    # 1 Pa: below any transducer's resolution; keeps the division finite where the pressures match exactly
+    allowed = rho * time_step / jnp.maximum(jnp.abs(pressure_difference), 1.0)
+    return jnp.where(rho > 0, jnp.maximum(mode, valve3_fraction - allowed), mode)
 
 
 def _ramp_down(mode, previous, ramp_time, time_step):
@@ -672,7 +766,8 @@ def fixed(measurements: Measurements, state: ControllerState, params: Controller
 
 
 def _switching_modes(measurements: Measurements, state: ControllerState, params: ControllerParameters):
-    """(sensed, mode, timer, damping mode) of one step of the 4S4 rule (`switching_update`, `damping_update`)."""
+    """(sensed, mode, timer, damping mode, valve 3's fractions) of one step of the 4S4 rule (`switching_update`,
+    `damping_update`, `valve3_update`)."""
     sensed = sense(measurements, state, params)
     mode, timer = switching_update(
         switching_signal(sensed.measured, params.switching, sensed.steering),
@@ -682,16 +777,18 @@ def _switching_modes(measurements: Measurements, state: ControllerState, params:
         params.time_step,
     )
     damping = damping_update(mode, state.damping_fraction, params.switching, params.time_step)
-    return sensed, mode, timer, damping
+    valve3 = valve3_update(mode, state.valve3_fraction, sensed.pressure_difference, params.switching, params.time_step)
+    return sensed, mode, timer, damping, valve3
 
 
 def switching(measurements: Measurements, state: ControllerState, params: ControllerParameters):
     """The 4S4 ride/handling switching rule (`switching_update`) on the filtered, noisy measurements: valve 3 from
-    the mode, the bypass valves from the damping mode (`damping_update`; the mode itself when t_d = 0)."""
-    sensed, mode, timer, damping = _switching_modes(measurements, state, params)
+    the mode as released by `valve3_update` (the mode itself without a release pressure difference), the bypass
+    valves from the damping mode (`damping_update`; the mode itself when t_d = 0)."""
+    sensed, mode, timer, damping, valve3 = _switching_modes(measurements, state, params)
     w = measurements.travel.shape[0]
-    commands = _damping_commands(jnp.broadcast_to(damping, (w,)), params, mode)
-    return commands, _advance(state, sensed, mode, timer, damping)
+    commands = _damping_commands(jnp.broadcast_to(damping, (w,)), params, valve3)
+    return commands, _advance(state, sensed, mode, timer, damping, valve3)
 
 
 def body_velocity(filtered: Measurements, heave_velocity, params: ControllerParameters) -> jax.Array:
@@ -744,12 +841,12 @@ def relative_on_off(measurements: Measurements, state: ControllerState, params: 
 def switching_skyhook(measurements: Measurements, state: ControllerState, params: ControllerParameters):
     """The 4S4 rule for the spring and for damping in handling (the damping mode, `damping_update`); two-state
     skyhook on the bypass valves in ride."""
-    sensed, mode, timer, damping = _switching_modes(measurements, state, params)
+    sensed, mode, timer, damping, valve3 = _switching_modes(measurements, state, params)
     sky = skyhook_high_damping(
         body_velocity(sensed.measured, sensed.heave_velocity, params), sensed.measured.travel_velocity
     )
     high = damping + (1.0 - damping) * sky
-    return _damping_commands(high, params, mode), _advance(state, sensed, mode, timer, damping)
+    return _damping_commands(high, params, valve3), _advance(state, sensed, mode, timer, damping, valve3)
 
 
 CONTROLLERS = {
@@ -1288,7 +1385,8 @@ def scenario_objective(metrics_: dict, reference: dict, ride_weight: float = 0.5
 
 
 #: The switching rule's optimisable parameters, in the order of the unconstrained coordinates u of `to_rule`:
-#: the upper threshold, the ratio of the lower to the upper threshold, the hold time and the three gains.
+#: the upper threshold, the ratio of the lower to the upper threshold, the hold time, the three gains and the
+#: release pressure rate.
 SWITCHING_PARAMETERS = (
     "upper_threshold",
     "lower_ratio",
@@ -1296,10 +1394,17 @@ SWITCHING_PARAMETERS = (
     "roll_rate_gain",
     "steering_gain",
     "steering_rate_gain",
+    "release_pressure_rate",
 )
 
-#: Scales of the gains in `to_rule`: gain = scale softplus(u) (roll rate m/s^2 per rad/s, steering (-), its rate s).
-GAIN_SCALES = {"roll_rate_gain": 1.0, "steering_gain": 1.0, "steering_rate_gain": 0.1}
+#: Scales of the positive parameters in `to_rule`: value = scale softplus(u) (roll rate m/s^2 per rad/s, steering
+#: (-), its rate s, the release pressure rate Pa/s).
+GAIN_SCALES = {
+    "roll_rate_gain": 1.0,
+    "steering_gain": 1.0,
+    "steering_rate_gain": 0.1,
+    "release_pressure_rate": 1e5,
+}
 
 
 def _check_names(names) -> tuple[str, ...]:
@@ -1313,9 +1418,9 @@ def _check_names(names) -> tuple[str, ...]:
 
 
 def to_rule(u, base: SwitchingRule, names=SWITCHING_PARAMETERS) -> SwitchingRule:
-    """Unconstrained u -> rule: s_high = exp(u), s_low = s_high sigmoid(u), t_hold = exp(u), each gain
-    scale softplus(u) (`GAIN_SCALES`), one coordinate per name of `names` (a subset of `SWITCHING_PARAMETERS` with
-    the first three); the gains not named keep `base`'s values."""
+    """Unconstrained u -> rule: s_high = exp(u), s_low = s_high sigmoid(u), t_hold = exp(u), each gain and the
+    release pressure rate scale softplus(u) (`GAIN_SCALES`), one coordinate per name of `names` (a subset of
+    `SWITCHING_PARAMETERS` with the first three); those not named keep `base`'s values."""
     values = dict(zip(_check_names(names), u))
     upper = jnp.exp(values["upper_threshold"])
     gains = {k: GAIN_SCALES[k] * jax.nn.softplus(values[k]) for k in GAIN_SCALES if k in values}
@@ -1328,7 +1433,8 @@ def to_rule(u, base: SwitchingRule, names=SWITCHING_PARAMETERS) -> SwitchingRule
 
 
 def from_rule(rule: SwitchingRule, names=SWITCHING_PARAMETERS) -> jnp.ndarray:
-    """The unconstrained coordinates u of `rule` (inverse of `to_rule`); every named gain must be positive."""
+    """The unconstrained coordinates u of `rule` (inverse of `to_rule`); every named gain (and the release
+    pressure rate, if named) must be positive."""
     names = _check_names(names)
     ratio = float(rule.lower_threshold) / float(rule.upper_threshold)
     check_range("lower_threshold/upper_threshold", ratio, "(-)", lower=0.0, upper=1.0)
@@ -1355,9 +1461,20 @@ def rule_json(rule: SwitchingRule) -> dict:
         "steering_rate_gain_s": float(rule.steering_rate_gain),
         "sharpness": float(rule.sharpness),
         "release_time_s": float(rule.release_time),
-        "damping_release_time_s": float(rule.damping_release_time),
+        "damping_release_time_s": _json_number(rule.damping_release_time),
+        "release_pressure_rate_Pa_s": float(rule.release_pressure_rate),
         "hold": rule.hold,
     }
+
+
+def _json_number(value):
+    """A float, or a list of floats for a per-strut value."""
+    array = np.asarray(value, dtype=float)
+    return float(array) if array.ndim == 0 else [float(x) for x in array]
+
+
+def _from_json_number(value):
+    return jnp.asarray(value, dtype=float) if isinstance(value, (list, tuple)) else value
 
 
 def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRule:
@@ -1372,7 +1489,8 @@ def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRu
         steering_rate_gain=data.get("steering_rate_gain_s", 0.0),
         sharpness=data.get("sharpness", base.sharpness),
         release_time=data.get("release_time_s", base.release_time),
-        damping_release_time=data.get("damping_release_time_s", base.damping_release_time),
+        damping_release_time=_from_json_number(data.get("damping_release_time_s", base.damping_release_time)),
+        release_pressure_rate=data.get("release_pressure_rate_Pa_s", base.release_pressure_rate),
         hold=data.get("hold", base.hold),
     )
 
@@ -1512,4 +1630,5 @@ __all__ = [
     "switching_time",
     "switching_update",
     "to_rule",
+    "valve3_update",
 ]
