@@ -62,7 +62,10 @@ def test_schema(quick):
     assert quick["grad_over_forward"] == pytest.approx(quick["grad_run_s"] / quick["grad_forward_run_s_same_process"])
     assert quick["grad_run_s"] == min(quick["grad_runs_s"])
     assert quick["grad_forward_run_s_same_process"] == min(quick["grad_forward_runs_s"])
-    assert quick["flops_per_step"] > 1000 and 0 < quick["fraction_of_peak"] < 1
+    # four right-hand sides of the BWR-EE strut, each well over 100 element operations (the BWR polynomial, c_v, the
+    # damper network, the tyre): a count below 400 would mean XLA's cost analysis missed the step. (Before the forces
+    # were computed once, `hpsjax._fusion`, XLA's duplicated kernels counted ~1560; now ~740.)
+    assert quick["flops_per_step"] > 400 and 0 < quick["fraction_of_peak"] < 1
     assert isinstance(quick["cpu"], str) and quick["cpu"]
 
 
