@@ -187,12 +187,16 @@ def test_cumulative_hold_counts_the_time_below_and_restarts_only_at_an_exceedanc
         C.parameters(VEHICLE, dt, switching=C.SwitchingRule(hold="sometimes"))
 
 
+def _decaying_swing(dt=2e-3, n=600):
+    """(dt, t, s): a hand-made switching signal, a decaying swing with a ripple around s_low."""
+    t = dt * np.arange(n)
+    return dt, t, jnp.asarray(1.6 * np.exp(-t / 0.3) * np.abs(np.cos(2 * np.pi * t)) + 0.45 + 0.1 * np.sin(40 * t))
+
+
 def test_cumulative_hold_and_damping_release_gradients_match_central_differences():
     # the relaxed rule with the cumulative hold and the damping ramp, on a hand-made signal (a decaying swing with
     # a ripple around s_low): forward-mode gradients of the time spent in handling and with high damping
-    dt = 2e-3
-    t = dt * np.arange(600)
-    signal = jnp.asarray(1.6 * np.exp(-t / 0.3) * np.abs(np.cos(2 * np.pi * t)) + 0.45 + 0.1 * np.sin(40 * t))
+    dt, t, signal = _decaying_swing()
     names = ("upper_threshold", "lower_threshold", "hold_time", "damping_release_time", "release_time")
     base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
     x0 = jnp.array([1.0, 0.5, 0.2, 0.3, 0.1])
@@ -323,9 +327,7 @@ def test_pressure_matched_release_gradients_match_central_differences():
     # the relaxed rule with the release pressure rate on hand-made signals: a decaying swing of the switching
     # signal and a trapped pressure difference that bleeds off; forward-mode gradients of the time valve 3 of the
     # two struts spends closed, against central differences (float64)
-    dt = 2e-3
-    t = dt * np.arange(600)
-    signal = jnp.asarray(1.6 * np.exp(-t / 0.3) * np.abs(np.cos(2 * np.pi * t)) + 0.45 + 0.1 * np.sin(40 * t))
+    dt, t, signal = _decaying_swing()
     dp = jnp.asarray(
         np.stack([4e5 * np.exp(-t / 0.4), -2e5 * np.exp(-t / 0.8)], axis=1) + 2e4 * np.sin(30 * t)[:, None]
     )
