@@ -748,6 +748,12 @@ def main(argv=None) -> int:
     setup = FULL_VEHICLE_FINAL if full else FINAL
     if args.damping_release_times is not None:
         times = _damping_list(args.damping_release_times, "--damping-release-times (s)")
+        struts = 4 if full else 2  # the full vehicle's corners FL, FR, RL, RR; the roll plane's left and right
+        if any(isinstance(t, tuple) and len(t) != struts for t in times):
+            raise _common.ExperimentError(
+                f"--damping-release-times (s): a per-strut entry needs {struts} values on the {args.vehicle}, "
+                f"got {args.damping_release_times!r}"
+            )
         setup = dataclasses.replace(setup, damping_release_times=times)
     if args.release_pressure_rates is not None:
         rates = _rate_list(args.release_pressure_rates, "--release-pressure-rates (Pa/s)")

@@ -193,6 +193,10 @@ def test_semi_active_options_refused_before_any_simulation(tmp_path, capsys):
         (["--quick", "--check-sprung-masses", "heavy"], "--check-sprung-masses"),
         (["--quick", "--rule", str(not_json)], "--rule"),
         (["--quick", "--rule", str(tmp_path / "missing.json")], "missing.json"),
+        (["--quick", "--release-pressure-rates", "nan"], "--release-pressure-rates"),
+        (["--quick", "--release-pressure-rates", "-1"], "--release-pressure-rates"),
+        (["--quick", "--damping-release-times", "-3"], "--damping-release-times"),
+        (["--vehicle", "full", "--quick", "--damping-release-times", "3,3,0"], "--damping-release-times"),
     ):
         assert _common_run(semi_active.main, args) == 2
         err = capsys.readouterr().err.strip().splitlines()
