@@ -11,6 +11,7 @@ import pytest
 from hpsjax import control as C
 from hpsjax.design import defender_roll_plane
 from hpsjax.simulation import Excitation, Measurements, simulate
+from helpers import central_difference
 
 DT = 2e-3
 VEHICLE = defender_roll_plane()
@@ -193,17 +194,24 @@ def _decaying_swing(dt=2e-3, n=600):
     return dt, t, jnp.asarray(1.6 * np.exp(-t / 0.3) * np.abs(np.cos(2 * np.pi * t)) + 0.45 + 0.1 * np.sin(40 * t))
 
 
+def _rule_gradients(objective, rule, names, x0, relative_step=1e-5):
+    """(forward-mode gradient, central differences) of objective(rule with the fields `names` set to x) at x0."""
+
+    def f(x):
+        return objective(rule.replace(**dict(zip(names, x))))
+
+    x0 = np.asarray(x0, dtype=float)
+    grad = np.asarray(jax.jit(jax.jacfwd(f))(jnp.asarray(x0)))
+    return grad, central_difference(jax.jit(f), x0, relative_step * np.abs(x0))
+
+
 def test_cumulative_hold_and_damping_release_gradients_match_central_differences():
     # the relaxed rule with the cumulative hold and the damping ramp, on a hand-made signal (a decaying swing with
     # a ripple around s_low): forward-mode gradients of the time spent in handling and with high damping
     dt, t, signal = _decaying_swing()
     names = ("upper_threshold", "lower_threshold", "hold_time", "damping_release_time", "release_time")
-    base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
-    x0 = jnp.array([1.0, 0.5, 0.2, 0.3, 0.1])
 
-    def f(x):
-        rule = base.replace(**dict(zip(names, x)))
-
+    def time_in_handling_and_high_damping(rule):
         def step(carry, s):
             mode, timer, damping = carry
             mode, timer = C.switching_update(s, mode, timer, rule, dt)
@@ -212,14 +220,10 @@ def test_cumulative_hold_and_damping_release_gradients_match_central_differences
 
         return dt * jnp.sum(jax.lax.scan(step, (jnp.zeros(()),) * 3, signal)[1])
 
-    grad = np.asarray(jax.jit(jax.jacfwd(f))(x0))
-    f = jax.jit(f)
-    for i, name in enumerate(names):
-        h = 1e-5 * float(x0[i])
-        e = jnp.zeros(len(names)).at[i].set(h)
-        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
-        assert abs(fd) > 1e-3, name
-        assert abs(grad[i] - fd) <= 1e-5 * abs(fd), (name, grad[i], fd)
+    base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
+    grad, fd = _rule_gradients(time_in_handling_and_high_damping, base, names, [1.0, 0.5, 0.2, 0.3, 0.1])
+    assert np.all(np.abs(fd) > 1e-3), dict(zip(names, fd))
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=0)
 
 
 def test_damping_release_keeps_the_bypass_valves_closed_after_valve_3_reopens():
@@ -332,12 +336,9 @@ def test_pressure_matched_release_gradients_match_central_differences():
         np.stack([4e5 * np.exp(-t / 0.4), -2e5 * np.exp(-t / 0.8)], axis=1) + 2e4 * np.sin(30 * t)[:, None]
     )
     names = ("upper_threshold", "lower_threshold", "hold_time", "release_time", "release_pressure_rate")
-    base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
-    x0 = jnp.array([1.0, 0.5, 0.2, 0.1, 2e5])
+    x0 = np.array([1.0, 0.5, 0.2, 0.1, 2e5])
 
-    def f(x):
-        rule = base.replace(**dict(zip(names, x)))
-
+    def valve_3_open_time(rule):
         def step(carry, inputs):
             mode, timer, valve3 = carry
             s, d = inputs
@@ -347,14 +348,10 @@ def test_pressure_matched_release_gradients_match_central_differences():
 
         return dt * jnp.sum(jax.lax.scan(step, (jnp.zeros(()), jnp.zeros(()), jnp.zeros(2)), (signal, dp))[1])
 
-    grad = np.asarray(jax.jit(jax.jacfwd(f))(x0))
-    f = jax.jit(f)
-    for i, name in enumerate(names):
-        h = 1e-5 * float(x0[i])
-        e = jnp.zeros(len(names)).at[i].set(h)
-        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
-        assert abs(fd * float(x0[i])) > 1e-3, name  # the parameter matters (elasticity, s)
-        assert abs(grad[i] - fd) <= 1e-5 * abs(fd), (name, grad[i], fd)
+    base = C.SwitchingRule(hold="cumulative", relaxed=True, sharpness=20.0)
+    grad, fd = _rule_gradients(valve_3_open_time, base, names, x0)
+    assert np.all(np.abs(fd * x0) > 1e-3), dict(zip(names, fd))  # every parameter matters (elasticity, s)
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=0)
 
 
 @pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf")])
@@ -411,19 +408,12 @@ def test_gradients_of_the_scenario_score_match_central_differences():
     ex = pulse_excitation(n_steps=400)
     p0 = params(relaxed=True)
     names = ("upper_threshold", "lower_threshold", "hold_time", "roll_rate_gain", "sharpness")
-    x0 = jnp.array([getattr(p0.switching, k) for k in names])
-
-    def f(x):
-        rule = p0.switching.replace(**dict(zip(names, x)))
-        return score(run(ex, C.switching, p0.replace(switching=rule)))
-
-    grad = np.asarray(jax.jacfwd(f)(x0))
-    for i in range(len(names)):
-        h = 1e-4 * float(x0[i])
-        e = jnp.zeros(len(names)).at[i].set(h)
-        fd = (float(f(x0 + e)) - float(f(x0 - e))) / (2 * h)
-        assert abs(grad[i] - fd) <= 1e-5 * abs(fd), (names[i], grad[i], fd)
-        assert abs(fd) > 0
+    x0 = [getattr(p0.switching, k) for k in names]
+    grad, fd = _rule_gradients(
+        lambda rule: score(run(ex, C.switching, p0.replace(switching=rule))), p0.switching, names, x0, 1e-4
+    )
+    assert np.all(np.abs(fd) > 0), dict(zip(names, fd))
+    np.testing.assert_allclose(grad, fd, rtol=1e-5, atol=0)
 
 
 # ---------------------------------------------------------------------------------------------------------------
