@@ -89,6 +89,12 @@ FLOP_PER_CYCLE_FLOAT64 = 32
 #: The checkpointing schedule of the reverse-mode gradients (`simulate(..., checkpoint=...)`); see
 #: docs/performance.md for the measurements behind the choice.
 REVERSE_CHECKPOINT = True
+#: Loads per chunk when a device maps its block (`hpsjax.parallel.batch_map(chunk=...)`): hpsjax's batches run in
+#: chunks of 256 (forward 8-17 % faster on a CPU, a quarter of the temporary memory; docs/performance.md). The
+#: prototype is mapped whole, as written; the benchmark times it chunked as well (`naive_chunked_*`).
+CHUNK = 256
+#: The forward runs timed only to show the chunking's share (each side with the other's mapping).
+MAPPING_VARIANTS = ("hpsjax_unchunked", "naive_jax_chunked")
 P = bc.PARAMETERS
 
 
@@ -135,12 +141,14 @@ class BenchmarkCase:
 
     checkpoint: the reverse-mode schedule of `simulate(..., checkpoint=...)` (False, True, "steps" or an int).
     devices: how many devices the batch is split over (`batch_map`); None: all (`sharded` places the batch).
+    chunk: loads per chunk on each device (`batch_map(chunk=...)`); None: each device's block at once.
     """
 
     steps: int = bc.STEPS
     dt: float = bc.DT
     checkpoint: bool | str | int = False
     devices: int | None = None
+    chunk: int | None = CHUNK
 
     def __post_init__(self):
         self.road = bc.road(self.steps, self.dt)
@@ -171,16 +179,18 @@ class BenchmarkCase:
         )
         return metrics.wk_weighted_rms(trajectory.history["body_acceleration"][0], self.dt)
 
-    def batch_map(self, fn, in_axes=0):
+    def batch_map(self, fn, in_axes=0, *, chunked: bool = True):
         """`fn` of one load mapped over a batch on this case's devices (`hpsjax.parallel.batch_map`: each device
-        maps its own block; every implementation is batched this way, so all run the same per-device program
-        shape). A batch that does not divide among the devices runs on one (as `sharded` places it)."""
+        maps its own block, in chunks of `self.chunk` loads unless `chunked=False`; every implementation is
+        batched this way on the same devices). A batch that does not divide among the devices runs on one (as
+        `sharded` places it)."""
         mesh = batch_mesh(jax.devices()[: self.devices])
         single = batch_mesh(jax.devices()[:1])
+        chunk = self.chunk if chunked else None
 
         def run(*args):
             n = jax.tree_util.tree_leaves([a for a, axis in zip(args, _axes(in_axes, args)) if axis == 0])[0].shape[0]
-            return batch_map(fn, mesh if n % mesh.size == 0 else single, in_axes)(*args)
+            return batch_map(fn, mesh if n % mesh.size == 0 else single, in_axes, chunk)(*args)
 
         return run
 
@@ -867,8 +877,16 @@ def run_benchmark(
     errors = {}
 
     def implementations_of(c: BenchmarkCase) -> dict:
-        naive = c.batch_map(lambda m: naive_jax.objective(m, c.road_height[0], c.road_rate[0], c.dt))
+        def naive_objective(m):
+            return naive_jax.objective(m, c.road_height[0], c.road_rate[0], c.dt)
+
+        # the prototype as written: each device's block mapped at once
+        naive = c.batch_map(naive_objective, chunked=False)
         found = {"hpsjax": (c.batch_objective, (c.design,)), "naive_jax": (naive, ())}
+        if c.chunk is not None:
+            # each side with the other's mapping, so that the chunking's share of the ratio is on record
+            found["hpsjax_unchunked"] = (c.batch_map(c.objective, in_axes=(None, 0), chunked=False), (c.design,))
+            found["naive_jax_chunked"] = (c.batch_map(naive_objective), ())
         diffrax_fn = diffrax_batch_objective(c)
         if diffrax_fn is not None:
             found["diffrax_rk4"] = (diffrax_fn, (c.design,))
@@ -887,7 +905,8 @@ def run_benchmark(
         compiled[name] = jax.jit(fn).lower(*args, masses).compile()
         compile_s[name] = time.perf_counter() - start
         values[name] = np.asarray(jax.block_until_ready(compiled[name](*args, masses)))
-        errors[name] = relative_error(values[name][:reference_loads], reference)
+        if name not in MAPPING_VARIANTS:
+            errors[name] = relative_error(values[name][:reference_loads], reference)
     progress(f"alternating forward runs on {jax.device_count()} device(s) ...")
     cpu = {}
     runs = alternating_runs({n: (compiled[n], implementations[n][1] + (masses,)) for n in compiled}, repeats, cpu)
@@ -909,7 +928,22 @@ def run_benchmark(
         naive_batch_cpu_s=min(cpu["naive_jax"]),
         forward_over_naive_cpu_time=min(cpu["naive_jax"]) / min(cpu["hpsjax"]),
         forward_load_average_1min=os.getloadavg()[0],
+        forward_chunk=case.chunk,
     )
+    if "hpsjax_unchunked" in compiled:
+        out.update(
+            # each load computed by the same code whatever the mapping: 0 expected
+            chunked_vs_unchunked_max_relative_difference=max(
+                float(np.max(np.abs(values[a] / values[b] - 1.0)))
+                for a, b in (("hpsjax", "hpsjax_unchunked"), ("naive_jax_chunked", "naive_jax"))
+            ),
+            jax_unchunked_batch_run_s=min(runs["hpsjax_unchunked"]),
+            naive_chunked_batch_run_s=min(runs["naive_jax_chunked"]),
+            chunked_over_unchunked_hpsjax=min(runs["hpsjax_unchunked"]) / run_s,
+            chunked_over_unchunked_naive=min(runs["naive_jax"]) / min(runs["naive_jax_chunked"]),
+            forward_over_naive_throughput_both_chunked=min(runs["naive_jax_chunked"]) / run_s,
+            forward_over_naive_throughput_both_unchunked=min(runs["naive_jax"]) / min(runs["hpsjax_unchunked"]),
+        )
     if "diffrax_rk4" in compiled:
         out.update(
             diffrax_compile_s=compile_s["diffrax_rk4"],
@@ -938,6 +972,15 @@ def run_benchmark(
             forward_over_naive_cpu_time_one_device=min(cpu1["naive_jax"]) / min(cpu1["hpsjax"]),
             forward_one_device_load_average_1min=os.getloadavg()[0],
         )
+        if "hpsjax_unchunked" in runs1:
+            out.update(
+                jax_unchunked_batch_run_s_one_device=min(runs1["hpsjax_unchunked"]),
+                naive_chunked_batch_run_s_one_device=min(runs1["naive_jax_chunked"]),
+                forward_over_naive_throughput_both_chunked_one_device=min(runs1["naive_jax_chunked"])
+                / min(runs1["hpsjax"]),
+                forward_over_naive_throughput_both_unchunked_one_device=min(runs1["naive_jax"])
+                / min(runs1["hpsjax_unchunked"]),
+            )
         if "diffrax_rk4" in runs1:
             out["forward_over_diffrax_throughput_one_device"] = min(runs1["diffrax_rk4"]) / min(runs1["hpsjax"])
 

@@ -3,8 +3,10 @@
 Sprung masses are drawn from `hpsjax.design.LoadDistribution` (accumulators charged at the nominal 600 kg); each
 load's ISO 2631-1 Wk-weighted RMS sprung acceleration is computed by `hpsjax.parallel.sharded_vmap`: the batch is
 padded to a multiple of the device count and split over a one-dimensional `jax.sharding.Mesh`. The per-load values
-are the same on any number of devices. On one host the script splits the CPU into one XLA device per core
-(`hpsjax.parallel.configure_cpu`; `XLA_FLAGS=--xla_force_host_platform_device_count=N` overrides).
+are the same on any number of devices, and with any `--chunk` (each device maps its block that many loads at a
+time: less memory, and on a CPU faster; 0 maps the block at once, the choice for a GPU). On one host the script
+splits the CPU into one XLA device per core (`hpsjax.parallel.configure_cpu`;
+`XLA_FLAGS=--xla_force_host_platform_device_count=N` overrides).
 
 Several processes (`jax.distributed`): start every process with the same arguments plus its own
 `--process-id I`, and `--coordinator HOST:PORT --num-processes N` (the arguments of `jax.distributed.initialize`;
@@ -13,7 +15,7 @@ computes its share of the loads and receives all per-load values; process 0 alon
 whose scheduler JAX detects (SLURM, Open MPI, Kubernetes), `--distributed` takes all three from the environment
 (docs/performance.md, "Several processes").
 
-Usage: python experiments/montecarlo_loads.py [--loads N] [--steps N] [--quick] [--json OUT]
+Usage: python experiments/montecarlo_loads.py [--loads N] [--steps N] [--chunk K] [--quick] [--json OUT]
            [--distributed | --coordinator HOST:PORT --num-processes N --process-id I]
 """
 
@@ -42,6 +44,12 @@ def main(argv=None) -> int:
     p.add_argument("--loads", type=int, default=None, help="number of loads (default 1024; 66 with --quick)")
     p.add_argument("--steps", type=int, default=None, help="RK4 steps of 1 ms (default 10000; 400 with --quick)")
     p.add_argument(
+        "--chunk",
+        type=int,
+        default=256,
+        help="loads per chunk on each device (default 256, as the benchmark; 0: each device's block at once)",
+    )
+    p.add_argument(
         "--distributed",
         action="store_true",
         help="call jax.distributed.initialize() with the cluster's environment (e.g. SLURM)",
@@ -67,6 +75,12 @@ def main(argv=None) -> int:
             raise _common.ExperimentError(
                 "--distributed reads the cluster's environment; do not combine it with --coordinator"
             )
+    if args.chunk < 0:
+        raise _common.ExperimentError(f"--chunk = {args.chunk} (loads) is outside the allowed range [0, inf)")
+    loads = args.loads or (66 if args.quick else 1024)
+    steps = args.steps or (400 if args.quick else 10_000)
+    if loads < 1 or steps < 10:
+        raise _common.ExperimentError(f"--loads = {loads} must be >= 1 and --steps = {steps} >= 10")
     _common.check_outputs(args)
     if args.coordinator is not None:
         jax.distributed.initialize(
@@ -74,14 +88,10 @@ def main(argv=None) -> int:
         )
     elif args.distributed:
         jax.distributed.initialize()
-    loads = args.loads or (66 if args.quick else 1024)
-    steps = args.steps or (400 if args.quick else 10_000)
-    if loads < 1 or steps < 10:
-        raise _common.ExperimentError(f"--loads = {loads} must be >= 1 and --steps = {steps} >= 10")
     case = BenchmarkCase(steps=steps)
     masses = case.sprung_masses(loads)
     mesh = parallel.batch_mesh()
-    run = parallel.sharded_vmap(lambda m: case.objective(case.design, m), mesh)
+    run = parallel.sharded_vmap(lambda m: case.objective(case.design, m), mesh, chunk=args.chunk or None)
     start = time.perf_counter()
     values = jax.block_until_ready(run(jnp.asarray(masses)))
     first_s = time.perf_counter() - start
@@ -95,6 +105,7 @@ def main(argv=None) -> int:
         "loads": loads,
         "padded_loads": parallel.padded_size(loads, mesh.size),
         "steps": steps,
+        "chunk": args.chunk,
         "dt": case.dt,
         "sprung_mass_kg": _common.as_list(masses),
         "per_load_objective": _common.as_list(values),

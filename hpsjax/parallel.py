@@ -16,6 +16,13 @@ On one host the CPU can be split into several XLA devices with
 cores; on GPU nodes and clusters call `jax.distributed.initialize()` first and the mesh spans every process's
 devices (docs: docs/performance.md). `configure_cpu` sets that flag (and, if asked, LLVM's preferred vector width)
 for a script before JAX starts.
+
+Within a device, `chunk=k` maps the block k elements at a time (`jax.lax.map(..., batch_size=k)`: a loop over
+chunks, each vmapped), so that the temporaries of one chunk, not of the whole block, are live: the Wk weighting's
+zero-padded DFT buffers (about 330 kB per load at 10,000 steps) and the stored trajectories. Measured on the
+benchmark (1024 loads x 10,000 steps, docs/performance.md): the compiled temporary memory 336 -> 84 MB forward and
+509 -> 193 MB for the reverse gradient at k = 256, and the forward run 8-17 % faster on a CPU (the chunk's buffers
+stay in cache and are not page-faulted afresh); on a GPU, where a large batch fills the device, leave it None.
 """
 
 from __future__ import annotations
@@ -119,31 +126,89 @@ def shard_batch(tree, mesh: Mesh):
     return jax.tree_util.tree_map(place, tree)
 
 
-def batch_map(fn: Callable, mesh: Mesh | None = None, in_axes: int | None | Sequence[int | None] = 0) -> Callable:
+def _check_chunk(chunk: int | None) -> None:
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
+        raise ValueError(f"chunk = {chunk!r} (elements) is outside the allowed range: None or an integer in [1, inf)")
+
+
+def _argument_axes(in_axes, n_args: int) -> tuple:
+    axes = (in_axes,) * n_args if in_axes in (0, None) else tuple(in_axes)
+    if len(axes) != n_args or any(a not in (0, None) for a in axes):
+        raise ValueError(
+            f"in_axes = {in_axes!r}: 0, None, or one entry per positional argument ({n_args}), each 0 or None"
+        )
+    return axes
+
+
+def vmap_in_chunks(fn: Callable, in_axes: int | None | Sequence[int | None] = 0, chunk: int | None = None) -> Callable:
+    """`vmap(fn, in_axes)`, evaluated `chunk` batch elements at a time inside one compiled program.
+
+    `jax.lax.map(..., batch_size=chunk)`: a loop over chunks, each vmapped, so that only one chunk's temporaries
+    are live. A batch that is not a multiple of `chunk` is padded with copies of its last element (`pad_batch`;
+    their outputs are dropped), so that the function compiles once, not once more for a remainder. The values are
+    those of `vmap(fn)` to the last bit (each element is computed by the same code); derivatives pass through the
+    loop (the padding's outputs are dropped, so it contributes nothing). A batch of at most `chunk` elements, or
+    `chunk=None`, is `vmap(fn)` itself.
+
+    Args:
+        fn: a function of one batch element, returning a pytree of arrays.
+        in_axes: as in `batch_map` (0, None, or one entry per positional argument, 0 or None).
+        chunk: elements per chunk (>= 1), or None for the whole batch at once.
+    """
+    _check_chunk(chunk)
+    vmapped = jax.vmap(fn, in_axes=in_axes)
+    if chunk is None:
+        return vmapped
+
+    def run(*args):
+        axes = _argument_axes(in_axes, len(args))
+        batched = tuple(x for a, x in zip(axes, args) if a == 0)
+        sizes = {np.shape(leaf)[0] for leaf in jax.tree_util.tree_leaves(batched)}
+        if not sizes or max(sizes) <= chunk:
+            return vmapped(*args)
+
+        def element(xs):
+            xs = iter(xs)
+            return fn(*(next(xs) if a == 0 else x for a, x in zip(axes, args)))
+
+        n = max(sizes)
+        padded, _ = pad_batch(batched, int(chunk))
+        out = jax.lax.map(element, padded, batch_size=int(chunk))
+        return jax.tree_util.tree_map(lambda y: y[:n], out)
+
+    return run
+
+
+def batch_map(
+    fn: Callable,
+    mesh: Mesh | None = None,
+    in_axes: int | None | Sequence[int | None] = 0,
+    chunk: int | None = None,
+) -> Callable:
     """`vmap(fn, in_axes)` with the batch split over the mesh's devices: each device maps its own block.
 
     A function to call inside `jit` (and to differentiate: `jax.grad` and `jax.jvp` pass through `shard_map`).
-    On a mesh of one device it is `vmap(fn, in_axes)` itself.
+    On a mesh of one device it is `vmap(fn, in_axes)` itself (`vmap_in_chunks` with `chunk`).
 
     Args:
         fn: a function of one batch element, returning a pytree of arrays.
         mesh: a one-dimensional mesh with axis `batch` (default `batch_mesh()`).
         in_axes: 0 (every positional argument batched along its leading axis) or one entry per positional
             argument, 0 (batched) or None (the same for every element, e.g. a design); as in `jax.vmap`.
+        chunk: each device maps its block this many elements at a time (`vmap_in_chunks`: less memory, and
+            faster on a CPU, measured in the module's docstring); None (default): the whole block at once.
 
     Returns:
         A function of the batched arguments returning the batched outputs (leading axis B). B must be a multiple
         of the mesh's size (`pad_batch` pads a batch).
     """
     mesh = batch_mesh() if mesh is None else mesh
-    mapped = jax.vmap(fn, in_axes=in_axes)
+    mapped = vmap_in_chunks(fn, in_axes, chunk)
     if mesh.size == 1:
         return mapped
 
     def run(*args):
-        axes = (in_axes,) * len(args) if in_axes in (0, None) else tuple(in_axes)
-        if any(a not in (0, None) for a in axes):
-            raise ValueError(f"in_axes = {in_axes!r}: each entry must be 0 (batched) or None (not batched)")
+        axes = _argument_axes(in_axes, len(args))
         size = {np.shape(leaf)[0] for a, x in zip(axes, args) if a == 0 for leaf in jax.tree_util.tree_leaves(x)}
         if any(n % mesh.size for n in size):
             raise ValueError(
@@ -159,12 +224,13 @@ def batch_map(fn: Callable, mesh: Mesh | None = None, in_axes: int | None | Sequ
     return run
 
 
-def sharded_vmap(fn: Callable, mesh: Mesh | None = None) -> Callable:
+def sharded_vmap(fn: Callable, mesh: Mesh | None = None, chunk: int | None = None) -> Callable:
     """`jit(batch_map(fn))` over the leading axis of its argument(s), sharded across the mesh; pads and unpads.
 
     Args:
         fn: a function of one batch element (pytree arguments allowed), returning a pytree of arrays.
         mesh: a one-dimensional mesh with axis `batch` (default `batch_mesh()`: every device of every process).
+        chunk: each device maps its block this many elements at a time (`batch_map`); None: all at once.
 
     Returns:
         A function of batched arguments (leading axis B, any B >= 1) returning batched outputs (leading axis B).
@@ -175,7 +241,7 @@ def sharded_vmap(fn: Callable, mesh: Mesh | None = None) -> Callable:
     """
     mesh = batch_mesh() if mesh is None else mesh
     sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
-    batched = jax.jit(batch_map(fn, mesh), in_shardings=sharding, out_shardings=sharding)
+    batched = jax.jit(batch_map(fn, mesh, chunk=chunk), in_shardings=sharding, out_shardings=sharding)
     several_processes = len({d.process_index for d in mesh.devices.flat}) > 1
 
     def run(*args):
@@ -234,4 +300,5 @@ __all__ = [
     "padded_size",
     "shard_batch",
     "sharded_vmap",
+    "vmap_in_chunks",
 ]

@@ -2,24 +2,27 @@
 
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hpsjax import parallel
+from hpsjax import metrics, parallel
 
 SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "montecarlo_loads.py"
 
 
-def run_montecarlo(tmp_path, devices):
+def run_montecarlo(tmp_path, devices, *extra):
     out = tmp_path / f"montecarlo_{devices}.json"
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu")
     subprocess.run(
-        [sys.executable, str(SCRIPT), "--quick", "--json", str(out)],
+        [sys.executable, str(SCRIPT), "--quick", "--json", str(out), *extra],
         check=True,
         env=env,
         capture_output=True,
@@ -29,8 +32,11 @@ def run_montecarlo(tmp_path, devices):
 
 
 def test_montecarlo_sharded_equals_one_device(tmp_path):
-    one, four = run_montecarlo(tmp_path, 1), run_montecarlo(tmp_path, 4)
+    """4 devices, each mapping its block of 17 at once, against 1 device mapping 66 loads in chunks of 16 (the
+    last padded): the same per-load objectives."""
+    one, four = run_montecarlo(tmp_path, 1, "--chunk", "16"), run_montecarlo(tmp_path, 4, "--chunk", "0")
     assert (one["devices"], four["devices"]) == (1, 4)
+    assert (one["chunk"], four["chunk"]) == (16, 0)
     assert one["loads"] == four["loads"] >= 64
     assert four["padded_loads"] % 4 == 0 and four["padded_loads"] >= four["loads"]
     assert len(four["per_load_objective"]) == four["loads"]
@@ -139,6 +145,77 @@ def test_batch_map_splits_the_wk_weighting_over_the_devices():
     _child_prints_ok(code, "--xla_force_host_platform_device_count=2")
 
 
+def _scan_wk(c, m):
+    """A scan and the Wk weighting's FFT of one element: the simulator's shape in small."""
+    t = jnp.arange(300) * 1e-3
+    y = jax.lax.scan(lambda s, ti: (s + 1e-3 * (jnp.sin(20 * ti) - c * s) / m, s), 0.0, t)[1]
+    return {"wk": metrics.wk_weighted_rms(y, 1e-3), "last": y[-1]}
+
+
+@pytest.mark.parametrize("n, chunk", [(12, 4), (11, 4), (3, 4), (1, 1)])
+def test_vmap_in_chunks_equals_vmap_bit_for_bit(n, chunk):
+    """Whole chunks, a padded last chunk (11 = 4 + 4 + 3), a batch smaller than one chunk: the values are vmap's
+    to the last bit, and the gradient through the loop over chunks (padding included) is vmap's to rounding."""
+    m = jnp.linspace(1.0, 2.0, n)
+    chunked = jax.jit(parallel.vmap_in_chunks(_scan_wk, in_axes=(None, 0), chunk=chunk))
+    plain = jax.jit(jax.vmap(_scan_wk, in_axes=(None, 0)))
+    got, want = chunked(3.0, m), plain(3.0, m)
+    for key in want:
+        assert got[key].shape == (n,)
+        np.testing.assert_array_equal(np.asarray(got[key]), np.asarray(want[key]))
+
+    def mean_wk(mapper):
+        return lambda c, masses: jnp.mean(mapper(_scan_wk, in_axes=(None, 0))(c, masses)["wk"])
+
+    grad_chunked = jax.grad(mean_wk(lambda f, in_axes: parallel.vmap_in_chunks(f, in_axes, chunk)), argnums=(0, 1))
+    grad_plain = jax.grad(mean_wk(lambda f, in_axes: jax.vmap(f, in_axes=in_axes)), argnums=(0, 1))
+    for a, b in zip(grad_chunked(3.0, m), grad_plain(3.0, m)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-13, atol=0)
+
+
+def test_vmap_in_chunks_loops_over_chunks():
+    """The chunked program is a loop whose body maps one chunk (not the whole batch at once)."""
+    m = jnp.linspace(1.0, 2.0, 16)
+    text = jax.jit(parallel.vmap_in_chunks(_scan_wk, in_axes=(None, 0), chunk=4)).lower(3.0, m).as_text()
+    plain = jax.jit(jax.vmap(_scan_wk, in_axes=(None, 0))).lower(3.0, m).as_text()
+    # the Wk weighting's spectra (300 samples, zero-padded to 640: 321 bins), batched over 16 or over one chunk
+    spectra = {int(b) for b in re.findall(r"tensor<(\d+)x321xcomplex<f64>>", text)}
+    assert 4 in spectra and 16 not in spectra
+    assert 16 in {int(b) for b in re.findall(r"tensor<(\d+)x321xcomplex<f64>>", plain)}
+
+
+@pytest.mark.parametrize("chunk", [0, -3, 2.5, True, "8"])
+def test_vmap_in_chunks_rejects_bad_chunk(chunk):
+    with pytest.raises(ValueError, match=r"chunk = .* \(elements\) is outside the allowed range"):
+        parallel.vmap_in_chunks(_scan_wk, chunk=chunk)
+    with pytest.raises(ValueError, match=r"chunk = "):
+        parallel.sharded_vmap(jnp.sin, chunk=chunk)
+
+
+def test_batch_map_in_chunks_on_two_devices():
+    """`batch_map(chunk=...)` on 2 host devices: each device loops over its block in chunks (block 6, chunk 4: one
+    padded chunk); values equal plain vmap's to the last bit, gradients to rounding."""
+    code = (
+        "import jax, jax.numpy as jnp, numpy as np\n"
+        "jax.config.update('jax_enable_x64', True)\n"
+        "from hpsjax import metrics, parallel\n"
+        "t = jnp.arange(300) * 1e-3\n"
+        "def f(c, m):\n"
+        "    y = jax.lax.scan(lambda s, ti: (s + 1e-3 * (jnp.sin(20 * ti) - c * s) / m, s), 0.0, t)[1]\n"
+        "    return metrics.wk_weighted_rms(y, 1e-3)\n"
+        "m = parallel.shard_batch(jnp.linspace(1.0, 2.0, 12), parallel.batch_mesh())\n"
+        "mapped = jax.jit(parallel.batch_map(f, in_axes=(None, 0), chunk=4))\n"
+        "plain = jax.jit(jax.vmap(f, in_axes=(None, 0)))\n"
+        "np.testing.assert_array_equal(np.asarray(mapped(3.0, m)), np.asarray(plain(3.0, m)))\n"
+        "g = jax.grad(lambda c: jnp.mean(parallel.batch_map(f, in_axes=(None, 0), chunk=4)(c, m)))(3.0)\n"
+        "h = jax.grad(lambda c: jnp.mean(jax.vmap(f, in_axes=(None, 0))(c, m)))(3.0)\n"
+        "np.testing.assert_allclose(g, h, rtol=1e-13)\n"
+        "assert 'all-gather' not in mapped.lower(3.0, m).compile().as_text()\n"
+        "print('ok')\n"
+    )
+    _child_prints_ok(code, "--xla_force_host_platform_device_count=2")
+
+
 def _child_prints_ok(code: str, xla_flags: str | None) -> None:
     out = _configure_in_child(code, xla_flags)
     assert out.returncode == 0, out.stderr
@@ -200,3 +277,16 @@ def test_configure_cpu_refuses_after_jax_started():
 def test_configure_cpu_rejects_bad_values(kwargs, message):
     with pytest.raises(ValueError, match=message):
         parallel.configure_cpu(**kwargs)
+
+
+def test_montecarlo_refuses_a_negative_chunk_before_any_simulation(tmp_path, capsys):
+    """`--chunk -1`: exit 2, one line naming the option, its value, unit and range; no file written."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    import _common
+    import montecarlo_loads
+
+    out = tmp_path / "mc.json"
+    assert _common.run(montecarlo_loads.main, ["--chunk", "-1", "--json", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--chunk = -1 (loads) is outside the allowed range [0, inf)" in err[0]
+    assert not out.exists() and list(tmp_path.iterdir()) == []
