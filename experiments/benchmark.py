@@ -932,7 +932,8 @@ def run_benchmark(
     )
     if "hpsjax_unchunked" in compiled:
         out.update(
-            # each load computed by the same code whatever the mapping: 0 expected
+            # each load computed by the same code whatever the mapping: equal to rounding (XLA compiles a
+            # chunk-sized program, whose vectorisation may differ in the last bit)
             chunked_vs_unchunked_max_relative_difference=max(
                 float(np.max(np.abs(values[a] / values[b] - 1.0)))
                 for a, b in (("hpsjax", "hpsjax_unchunked"), ("naive_jax_chunked", "naive_jax"))

@@ -145,10 +145,11 @@ def vmap_in_chunks(fn: Callable, in_axes: int | None | Sequence[int | None] = 0,
 
     `jax.lax.map(..., batch_size=chunk)`: a loop over chunks, each vmapped, so that only one chunk's temporaries
     are live. A batch that is not a multiple of `chunk` is padded with copies of its last element (`pad_batch`;
-    their outputs are dropped), so that the function compiles once, not once more for a remainder. The values are
-    those of `vmap(fn)` to the last bit (each element is computed by the same code); derivatives pass through the
-    loop (the padding's outputs are dropped, so it contributes nothing). A batch of at most `chunk` elements, or
-    `chunk=None`, is `vmap(fn)` itself.
+    their outputs are dropped), so that the function compiles once, not once more for a remainder. Each element is
+    computed by the same code, so the values are those of `vmap(fn)` to rounding (XLA compiles a chunk-sized
+    program, whose vectorisation may differ in the last bit: 9e-16 on the benchmark); derivatives pass through
+    the loop (the padding's outputs are dropped, so it contributes nothing). A batch of at most `chunk` elements,
+    or `chunk=None`, is `vmap(fn)` itself.
 
     Args:
         fn: a function of one batch element, returning a pytree of arrays.

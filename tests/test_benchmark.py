@@ -88,9 +88,9 @@ def test_accuracy_is_reported_beside_the_timings(quick):
     assert errors["naive_jax"] == pytest.approx(errors["hpsjax"], rel=1e-6)  # same RK4, same inputs
     assert quick["naive_device_count"] == quick["device_count"]  # the prototype runs on the same devices
     # hpsjax maps each device's block in chunks, the prototype whole; each is also timed with the other's mapping,
-    # and the mapping changes no value
+    # and the mapping changes the values only by rounding
     assert quick["forward_chunk"] == benchmark.CHUNK
-    assert quick["chunked_vs_unchunked_max_relative_difference"] == 0.0
+    assert quick["chunked_vs_unchunked_max_relative_difference"] <= 1e-14
     assert quick["forward_over_naive_throughput_both_chunked"] > 0 and quick["jax_unchunked_batch_run_s"] > 0
     # the convergence study: errors at dt, dt/2, dt/4 against dt/8, falling
     e1, e2, e4 = quick["wk_convergence_relative_error"]

@@ -153,16 +153,16 @@ def _scan_wk(c, m):
 
 
 @pytest.mark.parametrize("n, chunk", [(12, 4), (11, 4), (3, 4), (1, 1)])
-def test_vmap_in_chunks_equals_vmap_bit_for_bit(n, chunk):
-    """Whole chunks, a padded last chunk (11 = 4 + 4 + 3), a batch smaller than one chunk: the values are vmap's
-    to the last bit, and the gradient through the loop over chunks (padding included) is vmap's to rounding."""
+def test_vmap_in_chunks_equals_vmap(n, chunk):
+    """Whole chunks, a padded last chunk (11 = 4 + 4 + 3), a batch smaller than one chunk: the values and the
+    gradient through the loop over chunks (padding included) are vmap's to rounding."""
     m = jnp.linspace(1.0, 2.0, n)
     chunked = jax.jit(parallel.vmap_in_chunks(_scan_wk, in_axes=(None, 0), chunk=chunk))
     plain = jax.jit(jax.vmap(_scan_wk, in_axes=(None, 0)))
     got, want = chunked(3.0, m), plain(3.0, m)
     for key in want:
         assert got[key].shape == (n,)
-        np.testing.assert_array_equal(np.asarray(got[key]), np.asarray(want[key]))
+        np.testing.assert_allclose(np.asarray(got[key]), np.asarray(want[key]), rtol=1e-14, atol=0)
 
     def mean_wk(mapper):
         return lambda c, masses: jnp.mean(mapper(_scan_wk, in_axes=(None, 0))(c, masses)["wk"])
@@ -194,7 +194,7 @@ def test_vmap_in_chunks_rejects_bad_chunk(chunk):
 
 def test_batch_map_in_chunks_on_two_devices():
     """`batch_map(chunk=...)` on 2 host devices: each device loops over its block in chunks (block 6, chunk 4: one
-    padded chunk); values equal plain vmap's to the last bit, gradients to rounding."""
+    padded chunk); values and gradients equal plain vmap's to rounding."""
     code = (
         "import jax, jax.numpy as jnp, numpy as np\n"
         "jax.config.update('jax_enable_x64', True)\n"
@@ -206,7 +206,7 @@ def test_batch_map_in_chunks_on_two_devices():
         "m = parallel.shard_batch(jnp.linspace(1.0, 2.0, 12), parallel.batch_mesh())\n"
         "mapped = jax.jit(parallel.batch_map(f, in_axes=(None, 0), chunk=4))\n"
         "plain = jax.jit(jax.vmap(f, in_axes=(None, 0)))\n"
-        "np.testing.assert_array_equal(np.asarray(mapped(3.0, m)), np.asarray(plain(3.0, m)))\n"
+        "np.testing.assert_allclose(mapped(3.0, m), plain(3.0, m), rtol=1e-14, atol=0)\n"
         "g = jax.grad(lambda c: jnp.mean(parallel.batch_map(f, in_axes=(None, 0), chunk=4)(c, m)))(3.0)\n"
         "h = jax.grad(lambda c: jnp.mean(jax.vmap(f, in_axes=(None, 0))(c, m)))(3.0)\n"
         "np.testing.assert_allclose(g, h, rtol=1e-13)\n"
