@@ -165,6 +165,8 @@ def vmap_in_chunks(fn: Callable, in_axes: int | None | Sequence[int | None] = 0,
         axes = _argument_axes(in_axes, len(args))
         batched = tuple(x for a, x in zip(axes, args) if a == 0)
         sizes = {np.shape(leaf)[0] for leaf in jax.tree_util.tree_leaves(batched)}
+        if len(sizes) > 1:
+            raise ValueError(f"batched arguments' leading sizes = {sorted(sizes)} (elements) differ: must be equal")
         if not sizes or max(sizes) <= chunk:
             return vmapped(*args)
 

@@ -192,6 +192,14 @@ def test_vmap_in_chunks_rejects_bad_chunk(chunk):
         parallel.sharded_vmap(jnp.sin, chunk=chunk)
 
 
+def test_vmap_in_chunks_takes_pytrees_and_refuses_unequal_batches():
+    f = parallel.vmap_in_chunks(lambda d, c: {"s": d["a"] * c + d["b"]}, in_axes=(0, None), chunk=2)
+    d = {"a": jnp.arange(5.0), "b": jnp.ones(5)}
+    np.testing.assert_array_equal(np.asarray(f(d, 3.0)["s"]), np.arange(5.0) * 3.0 + 1.0)
+    with pytest.raises(ValueError, match=r"leading sizes = \[4, 5\] \(elements\) differ"):
+        f({"a": jnp.arange(5.0), "b": jnp.ones(4)}, 3.0)
+
+
 def test_batch_map_in_chunks_on_two_devices():
     """`batch_map(chunk=...)` on 2 host devices: each device loops over its block in chunks (block 6, chunk 4: one
     padded chunk); values and gradients equal plain vmap's to rounding."""
