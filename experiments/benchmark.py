@@ -805,14 +805,24 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
     load_runs = os.getloadavg()[0]
     progress("full vehicle: jit(grad) compile ...")
     start = time.perf_counter()
-    jax.jit(
-        jax.grad(
-            lambda v, f: jnp.mean(
-                case.batch_map(lambda w, x: full_objective(w, x, FULL_VEHICLE_CHECKPOINT), in_axes=(None, 0))(v, f)
+    gradient = (
+        jax.jit(
+            jax.grad(
+                lambda v, f: jnp.mean(
+                    case.batch_map(lambda w, x: full_objective(w, x, FULL_VEHICLE_CHECKPOINT), in_axes=(None, 0))(v, f)
+                )
             )
         )
-    ).lower(volumes, factors).compile()
+        .lower(volumes, factors)
+        .compile()
+    )
     grad_compile_s = time.perf_counter() - start
+    progress("full vehicle: gradient runs, alternating with the forward run ...")
+    if not np.all(np.isfinite(np.asarray(jax.block_until_ready(gradient(volumes, factors))))):
+        raise RuntimeError("the full vehicle's benchmark gradient is not finite")
+    grad_runs = alternating_runs(
+        {"gradient": (gradient, (volumes, factors)), "forward": compiled["full_vehicle"]}, repeats
+    )
     rate = {name: batch * steps / min(t) for name, t in runs.items()}
     return {
         "full_vehicle_batch": batch,
@@ -830,6 +840,11 @@ def full_vehicle_speed(batch: int, steps: int, repeats: int = 3, progress=print)
         "benchmark_quarter_car_runs_s": runs["benchmark_quarter_car"],
         "full_vehicle_compile_s": full_compile_s,
         "full_vehicle_grad_compile_s": grad_compile_s,
+        # the gradient's load-steps per second (reverse mode, one backward pass per batch) and its cost in forward
+        # runs of the same alternation
+        "full_vehicle_grad_steps_per_s": batch * steps / min(grad_runs["gradient"]),
+        "full_vehicle_grad_over_forward": min(grad_runs["gradient"]) / min(grad_runs["forward"]),
+        "full_vehicle_grad_runs_s": grad_runs["gradient"],
         "full_vehicle_grad_checkpoint": repr(FULL_VEHICLE_CHECKPOINT),
         "full_vehicle_mean_objective": float(np.mean(objective["full_vehicle"])),
         "full_vehicle_case": "full_vehicle.defender_110() (four 4S4 struts, both accumulators, Magic Formula tyres), "

@@ -126,3 +126,19 @@ def test_hpsjax_model_is_built_from_the_case_parameters():
     assert car.nominal_sprung_mass == benchmark_case.NOMINAL_SPRUNG_MASS
     # fields outside the list keep the values the written-out models assume: no size-scaled thermal time constant
     assert getattr(strut, "thermal_time_constant_reference_volume", None) is None
+
+
+@pytest.mark.slow
+def test_full_vehicle_section_reports_forward_and_gradient_speed():
+    """The benchmark's full-vehicle section (2 loads, 60 steps): load-steps per second of the forward run, of the
+    corner and of the gradient, the gradient's cost in forward runs, and the `jit(grad)` compile time."""
+    r = benchmark.full_vehicle_speed(2, 60, repeats=1, progress=lambda _: None)
+    for key in ("full_vehicle_steps_per_s", "quarter_car_steps_per_s", "full_vehicle_grad_steps_per_s"):
+        assert np.isfinite(r[key]) and r[key] > 0, key
+    # one backward pass costs more than the forward run it differentiates
+    assert r["full_vehicle_grad_over_forward"] > 1.0
+    assert r["full_vehicle_grad_steps_per_s"] < r["full_vehicle_steps_per_s"]
+    assert r["full_vehicle_grad_compile_s"] > 0 and len(r["full_vehicle_grad_runs_s"]) == 1
+    assert r["full_vehicle_step_over_quarter_car_step"] == pytest.approx(
+        r["quarter_car_steps_per_s"] / r["full_vehicle_steps_per_s"]
+    )
