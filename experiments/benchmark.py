@@ -90,8 +90,9 @@ FLOP_PER_CYCLE_FLOAT64 = 32
 #: docs/performance.md for the measurements behind the choice.
 REVERSE_CHECKPOINT = True
 #: Loads per chunk when a device maps its block (`hpsjax.parallel.batch_map(chunk=...)`): hpsjax's batches run in
-#: chunks of 256 (forward 8-17 % faster on a CPU, a quarter of the temporary memory; docs/performance.md). The
-#: prototype is mapped whole, as written; the benchmark times it chunked as well (`naive_chunked_*`).
+#: chunks of 256 (forward 13-14 % faster on a CPU, a quarter of the temporary memory: experiments/chunk_sizes.py,
+#: docs/performance.md). The prototype is mapped whole, as written; the benchmark times it chunked as well
+#: (`naive_chunked_*`).
 CHUNK = 256
 #: The forward runs timed only to show the chunking's share (each side with the other's mapping).
 MAPPING_VARIANTS = ("hpsjax_unchunked", "naive_jax_chunked")

@@ -21,8 +21,9 @@ Within a device, `chunk=k` maps the block k elements at a time (`jax.lax.map(...
 chunks, each vmapped), so that the temporaries of one chunk, not of the whole block, are live: the Wk weighting's
 zero-padded DFT buffers (about 330 kB per load at 10,000 steps) and the stored trajectories. Measured on the
 benchmark (1024 loads x 10,000 steps, docs/performance.md): the compiled temporary memory 336 -> 84 MB forward and
-509 -> 193 MB for the reverse gradient at k = 256, and the forward run 8-17 % faster on a CPU (the chunk's buffers
-stay in cache and are not page-faulted afresh); on a GPU, where a large batch fills the device, leave it None.
+509 -> 193 MB for the reverse gradient at k = 256, and the forward run 13-14 % faster on a CPU (the chunk's
+buffers stay in cache and are not page-faulted afresh; `experiments/chunk_sizes.py`); on a GPU, where a large batch
+fills the device, leave it None.
 """
 
 from __future__ import annotations

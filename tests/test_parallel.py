@@ -298,3 +298,31 @@ def test_montecarlo_refuses_a_negative_chunk_before_any_simulation(tmp_path, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--chunk = -1 (loads) is outside the allowed range [0, inf)" in err[0]
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_chunk_sizes_script_compares_chunks_and_refuses_bad_lists(tmp_path, capsys):
+    """experiments/chunk_sizes.py at toy size: one row per chunk size, the chunked objectives equal the whole
+    block's to rounding, XLA's temporaries reported; a bad `--chunks` list exits 2 in one line, writing nothing."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    import _common
+    import chunk_sizes
+
+    out = tmp_path / "chunks.json"
+    args = ["--batch", "6", "--steps", "30", "--chunks", "0,4", "--repeats", "1", "--no-gradient", "--json", str(out)]
+    assert chunk_sizes.main(args) == 0
+    result = json.loads(out.read_text())
+    assert [row["chunk"] for row in result["rows"]] == [0, 4] and result["reference_chunk"] == 0
+    for row in result["rows"]:
+        assert row["forward_s"] > 0 and row["forward_temp_bytes"] >= 0 and "gradient_s" not in row
+        assert row["max_relative_difference"] <= 1e-14
+    capsys.readouterr()
+    bad = tmp_path / "bad.json"
+    for chunks in ("-1", "4,x", ""):
+        with pytest.raises(SystemExit) as exit_info:  # argparse's own exit, before any compilation
+            chunk_sizes.main(["--chunks", chunks, "--json", str(bad)])
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--chunks" in err[0] and "integer" in err[0]
+    assert _common.run(chunk_sizes.main, ["--repeats", "0", "--json", str(bad)]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not bad.exists()
