@@ -4,8 +4,8 @@ Sprung masses are drawn from `hpsjax.design.LoadDistribution` (accumulators char
 load's ISO 2631-1 Wk-weighted RMS sprung acceleration is computed by `hpsjax.parallel.sharded_vmap`: the batch is
 padded to a multiple of the device count and split over a one-dimensional `jax.sharding.Mesh`. The per-load values
 are the same on any number of devices, and with any `--chunk` (each device maps its block that many loads at a
-time: less memory, and on a CPU faster; 0 maps the block at once, the choice for a GPU). On one host the script
-splits the CPU into one XLA device per core (`hpsjax.parallel.configure_cpu`;
+time: less memory, and on a CPU faster; 0 maps the block at once; default 256 on a CPU, 0 on a GPU). On one host
+the script splits the CPU into one XLA device per core (`hpsjax.parallel.configure_cpu`;
 `XLA_FLAGS=--xla_force_host_platform_device_count=N` overrides).
 
 Several processes (`jax.distributed`): start every process with the same arguments plus its own
@@ -35,6 +35,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
+from benchmark import CHUNK as CPU_CHUNK  # noqa: E402
 from benchmark import BenchmarkCase  # noqa: E402  (the hpsjax side of the shared case)
 from hpsjax import parallel  # noqa: E402
 
@@ -46,8 +47,9 @@ def main(argv=None) -> int:
     p.add_argument(
         "--chunk",
         type=int,
-        default=256,
-        help="loads per chunk on each device (default 256, as the benchmark; 0: each device's block at once)",
+        default=None,
+        help="loads per chunk on each device (0: each device's block at once; default 256 on a CPU, as the "
+        "benchmark, 0 on a GPU)",
     )
     p.add_argument(
         "--distributed",
@@ -75,7 +77,7 @@ def main(argv=None) -> int:
             raise _common.ExperimentError(
                 "--distributed reads the cluster's environment; do not combine it with --coordinator"
             )
-    if args.chunk < 0:
+    if args.chunk is not None and args.chunk < 0:
         raise _common.ExperimentError(f"--chunk = {args.chunk} (loads) is outside the allowed range [0, inf)")
     loads = args.loads or (66 if args.quick else 1024)
     steps = args.steps or (400 if args.quick else 10_000)
@@ -91,7 +93,9 @@ def main(argv=None) -> int:
     case = BenchmarkCase(steps=steps)
     masses = case.sprung_masses(loads)
     mesh = parallel.batch_mesh()
-    run = parallel.sharded_vmap(lambda m: case.objective(case.design, m), mesh, chunk=args.chunk or None)
+    # a CPU device runs its block fastest in chunks (docs/performance.md); a GPU is filled by the whole block
+    chunk = args.chunk if args.chunk is not None else (CPU_CHUNK if jax.default_backend() == "cpu" else 0)
+    run = parallel.sharded_vmap(lambda m: case.objective(case.design, m), mesh, chunk=chunk or None)
     start = time.perf_counter()
     values = jax.block_until_ready(run(jnp.asarray(masses)))
     first_s = time.perf_counter() - start
@@ -105,7 +109,7 @@ def main(argv=None) -> int:
         "loads": loads,
         "padded_loads": parallel.padded_size(loads, mesh.size),
         "steps": steps,
-        "chunk": args.chunk,
+        "chunk": chunk,
         "dt": case.dt,
         "sprung_mass_kg": _common.as_list(masses),
         "per_load_objective": _common.as_list(values),

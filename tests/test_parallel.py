@@ -300,6 +300,18 @@ def test_montecarlo_refuses_a_negative_chunk_before_any_simulation(tmp_path, cap
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_montecarlo_default_chunk_is_the_benchmarks_on_a_cpu(tmp_path):
+    """Without --chunk the script maps each CPU device's block in the benchmark's chunks (0, the whole block, is
+    the GPU default); the JSON records the chunk used."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    import benchmark
+    import montecarlo_loads
+
+    out = tmp_path / "mc.json"
+    assert montecarlo_loads.main(["--loads", "3", "--steps", "20", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["chunk"] == benchmark.CHUNK
+
+
 def test_chunk_sizes_script_compares_chunks_and_refuses_bad_lists(tmp_path, capsys):
     """experiments/chunk_sizes.py at toy size: one row per chunk size, the chunked objectives equal the whole
     block's to rounding, XLA's temporaries reported; a bad `--chunks` list exits 2 in one line, writing nothing."""
