@@ -1332,8 +1332,8 @@ def main(argv=None) -> int:
     )
     p.add_argument("--child-gradient", choices=GRADIENT_MODES, help=argparse_suppress())
     args = p.parse_args(argv)
-    batch = args.batch or (8 if args.quick else 1024)
-    steps = args.steps or (300 if args.quick else 10_000)
+    batch = (8 if args.quick else 1024) if args.batch is None else args.batch
+    steps = (300 if args.quick else 10_000) if args.steps is None else args.steps
     if batch < 1 or steps < 10:
         raise _common.ExperimentError(f"--batch = {batch} must be >= 1 and --steps = {steps} >= 10")
     if args.child_gradient:

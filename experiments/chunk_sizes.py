@@ -106,8 +106,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3, help="alternating rounds (best of; default 3)")
     p.add_argument("--no-gradient", action="store_true", help="time the forward runs only")
     args = p.parse_args(argv)
-    batch = args.batch or (64 if args.quick else 1024)
-    steps = args.steps or (300 if args.quick else 10_000)
+    batch = (64 if args.quick else 1024) if args.batch is None else args.batch
+    steps = (300 if args.quick else 10_000) if args.steps is None else args.steps
     chunks = args.chunks or ((0, 8, 16) if args.quick else (0, 64, 128, 256, 512))
     if batch < 1 or steps < 10 or args.repeats < 1:
         raise _common.ExperimentError(

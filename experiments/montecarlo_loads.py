@@ -79,8 +79,8 @@ def main(argv=None) -> int:
             )
     if args.chunk is not None and args.chunk < 0:
         raise _common.ExperimentError(f"--chunk = {args.chunk} (loads) is outside the allowed range [0, inf)")
-    loads = args.loads or (66 if args.quick else 1024)
-    steps = args.steps or (400 if args.quick else 10_000)
+    loads = (66 if args.quick else 1024) if args.loads is None else args.loads
+    steps = (400 if args.quick else 10_000) if args.steps is None else args.steps
     if loads < 1 or steps < 10:
         raise _common.ExperimentError(f"--loads = {loads} must be >= 1 and --steps = {steps} >= 10")
     _common.check_outputs(args)

@@ -77,4 +77,21 @@ def check_unit_interval(name: str, value: Any) -> None:
     check_range(name, value, "(fraction open)", lower=0.0, upper=1.0, lower_inclusive=True)
 
 
-__all__ = ["check_choice", "check_positive", "check_range", "check_unit_interval", "is_concrete"]
+def check_window(window: Any, dt: Any, n_samples: int) -> None:
+    """Raise `ValueError` unless `window` = (start, end), s, is two finite times with 0 <= start < end that hold at
+    least one of the samples t = 0, dt, ..., (n_samples - 1) dt (a window beyond the run would average nothing)."""
+    if not is_concrete((window, dt)):
+        return
+    try:
+        start, end = (float(x) for x in window)
+    except (TypeError, ValueError):
+        raise ValueError(f"window = {window!r} must be two times (start, end) in s") from None
+    t = np.arange(n_samples) * float(dt)
+    if not (np.isfinite(start) and np.isfinite(end) and 0.0 <= start < end and np.any((t >= start) & (t <= end))):
+        raise ValueError(
+            f"window = ({start!r}, {end!r}) s is outside the allowed range: 0 <= start < end, holding at least one "
+            f"sample of the run's [0, {t[-1]:g}] s (dt = {float(dt):g} s)"
+        )
+
+
+__all__ = ["check_choice", "check_positive", "check_range", "check_unit_interval", "check_window", "is_concrete"]

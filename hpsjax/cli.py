@@ -14,6 +14,7 @@ Exit statuses: 0 success, 2 bad input (or a run that failed because of it), 130 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import signal
 import sys
@@ -157,16 +158,20 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _save_png(fig, temporary) -> None:
+    fig.savefig(temporary, format="png", dpi=110, bbox_inches="tight")
+
+
 def _optimise(args: argparse.Namespace) -> int:
     import json
 
     import numpy as np
 
     from hpsjax import design, plot
-    from hpsjax._files import atomic_write_text
+    from hpsjax._files import write_together
     from hpsjax.config import ConfigError
     from hpsjax.config.design import load_design
-    from hpsjax.config.runner import output_target
+    from hpsjax.config.runner import output_folder, output_target
 
     def compute():
         d = load_design(args.config)
@@ -189,6 +194,7 @@ def _optimise(args: argparse.Namespace) -> int:
 
     try:
         json_path = None if args.json is None else output_target("--json", args.json)
+        folder = None if args.plot is None else output_folder("--plot", args.plot)
         _check_plotting(args)
         study, summary, result, loads = _in_worker(compute)
     except ConfigError as error:
@@ -211,14 +217,11 @@ def _optimise(args: argparse.Namespace) -> int:
             f"over {len(loads['metric'])} loads: mean {loads['mean']:.4g}, p95 {loads['p95']:.4g} "
             f"{study.metric_unit}, {100 * loads['feasible_fraction']:.0f} % feasible"
         )
-    if json_path is not None:
-        atomic_write_text(json_path, json.dumps(payload, indent=1) + "\n")
-    else:
+    if json_path is None:
         print(payload["strut_toml"])
-    if args.plot is not None:
-        from pathlib import Path
-
-        folder = Path(args.plot)
+    # the JSON and the figures are written together after the run, all of them or none (`write_together`)
+    figures = {}
+    if folder is not None:
         output = "body_position" if "roll" in study.metric_name else "body_acceleration"
         index = 1 if output == "body_position" else 0
         start = summary["start_design"]
@@ -227,21 +230,32 @@ def _optimise(args: argparse.Namespace) -> int:
             for label, x in (("start (box centre)", start), ("optimum", result.design))
         }
         t = np.arange(study.excitation.n_steps) * study.dt
-        plot.time_histories(
+        figures[folder / "time_histories.png"] = plot.time_histories(
             t,
             series,
             "roll angle [rad]" if index else "body acceleration [m/s^2]",
             f"{study.name}: start and optimum",
-            folder / "time_histories.png",
         )
         if summary["grid"] is not None and len(study.variables) == 2:
-            plot.landscape(
-                summary, study.name, folder / "landscape.png", paths={v.key: v.path for v in study.variables}
+            figures[folder / "landscape.png"] = plot.landscape(
+                summary, study.name, paths={v.key: v.path for v in study.variables}
             )
         if loads is not None:
-            plot.load_distributions(
-                {study.metric_name: (loads["metric"], study.metric_unit)}, path=folder / "loads.png"
+            figures[folder / "loads.png"] = plot.load_distributions(
+                {study.metric_name: (loads["metric"], study.metric_unit)}
             )
+    writers = {path: functools.partial(_save_png, fig) for path, fig in figures.items()}
+    if json_path is not None:
+        text = json.dumps(payload, indent=1) + "\n"
+        writers[json_path] = lambda temporary: temporary.write_text(text, encoding="utf-8")
+    try:
+        write_together(writers)
+    except OSError as error:
+        print(f"hpsjax optimise: error: cannot write the output: {error}", file=sys.stderr)
+        return EXIT_INPUT
+    finally:
+        for fig in figures.values():
+            plot.pyplot().close(fig)
     return 0
 
 

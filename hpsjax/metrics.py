@@ -45,10 +45,13 @@ def _as_float(x: jax.typing.ArrayLike) -> jax.Array:
 
 
 def _safe_root(value: jax.Array, exponent: float) -> jax.Array:
-    """`value ** exponent` for `value >= 0`, with a zero (not NaN) gradient at `value == 0`."""
-    positive = value > 0
-    safe_value = jnp.where(positive, value, jnp.ones_like(value))
-    return jnp.where(positive, safe_value**exponent, jnp.zeros_like(value))
+    """`value ** exponent` for `value >= 0`, with a zero (not NaN) gradient at `value == 0`.
+
+    Only an exact zero is special-cased: a NaN or an infinity (a diverged signal) propagates to the result instead
+    of reading as 0."""
+    zero = value == 0
+    safe_value = jnp.where(zero, jnp.ones_like(value), value)
+    return jnp.where(zero, jnp.zeros_like(value), safe_value**exponent)
 
 
 def _analog_sections() -> tuple[tuple[tuple[float, float, float], tuple[float, float, float], float], ...]:
@@ -283,8 +286,8 @@ def _wk_weighted_rms_jvp(primals, tangents):
     tangent = jnp.zeros_like(value)
     if not isinstance(a_dot, jax.custom_derivatives.SymbolicZero):
         (adjoint,) = weighting_vjp(weighted)
-        positive = value > 0
-        scale = jnp.where(positive, 1.0 / (a.shape[-1] * jnp.where(positive, value, 1.0)), 0.0)
+        zero = value == 0  # the zero gradient of `rms` at a zero signal; a NaN value keeps a NaN tangent
+        scale = jnp.where(zero, 0.0, 1.0 / (a.shape[-1] * jnp.where(zero, 1.0, value)))
         tangent = tangent + jnp.sum(adjoint * a_dot, axis=-1) * scale
     if not isinstance(dt_dot, jax.custom_derivatives.SymbolicZero):
         tangent = tangent + jax.jvp(lambda t: rms(wk_weighted(a, t)), (dt,), (dt_dot,))[1]

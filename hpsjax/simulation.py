@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax import full_vehicle, metrics
-from hpsjax._checks import check_positive, check_range, is_concrete
+from hpsjax._checks import check_positive, check_range, check_window, is_concrete
 from hpsjax._fusion import computed_once
 from hpsjax.full_vehicle import FullExcitation, FullSetup, FullVehicle
 from hpsjax.gas import polytropic_spring_rate
@@ -790,6 +790,7 @@ def summary_metrics(trajectory: Trajectory, dt: float, *, window: tuple[float, f
     if h["body_position"].shape[-2] > 1:
         roll = h["body_position"][..., 1, :]
         if window is not None:
+            check_window(window, dt, roll.shape[-1])
             t = jnp.arange(roll.shape[-1]) * dt
             weight = ((t >= window[0]) & (t <= window[1])).astype(roll.dtype)
             out["rms_roll_angle"] = jnp.sqrt(jnp.sum(weight * roll**2, axis=-1) / jnp.sum(weight))

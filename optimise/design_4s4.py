@@ -142,7 +142,7 @@ def main() -> None:
     )
     args = p.parse_args()
     full = args.vehicle == "full"
-    n_loads = args.loads or ((16 if full else 64) if args.quick else (128 if full else 1024))
+    n_loads = ((16 if full else 64) if args.quick else (128 if full else 1024)) if args.loads is None else args.loads
     if n_loads < 2:
         raise ValueError(f"--loads = {n_loads} must be at least 2")
     _common.check_outputs(args)

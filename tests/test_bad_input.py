@@ -184,6 +184,19 @@ def test_bad_outputs_are_refused_before_the_run(arguments, key, tmp_path, capsys
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.toml"]
 
 
+@pytest.mark.parametrize(
+    ("plot", "key"), [("taken", "exists and is not a folder"), ("taken/figures", "'taken' is not a folder")]
+)
+def test_optimise_refuses_a_plot_folder_that_is_a_file_before_the_run(plot, key, tmp_path, capsys, monkeypatch):
+    # checked before the study is even read: the run would otherwise end with nothing written, or a JSON alone
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "taken").write_text("a file")
+    config = str(ROOT / "configs" / "design_ride.toml")
+    assert main(["optimise", config, "--json", "out.json", "--plot", plot]) == 2
+    assert_one_short_line(capsys.readouterr().err, key)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
 @pytest.mark.parametrize(("config", "key"), [("a\0b.toml", "NUL"), ("c" * 5000 + ".toml", "too long")])
 def test_bad_config_paths(config, key, capsys):
     assert main(["simulate", config]) == 2
@@ -243,6 +256,22 @@ def test_api_refuses_dt_beyond_the_thermal_limit():
     strut = Strut(gas=GasModel("bwr-ee", thermal_time_constant=1e-4))
     with pytest.raises(ValueError, match=r"dt = 0.001 s is outside the allowed range \(0, 0.000279\] s"):
         simulate(QuarterCar(), strut, excitation, 1e-3)
+
+
+@pytest.mark.parametrize(
+    "window", [(5.0, 6.0), (0.015, 0.005), (float("nan"), 0.01), (0.0, 0.01, 0.02), "ab", (0.0101, 0.0102)]
+)
+def test_summary_metrics_refuse_a_window_that_holds_no_sample(window):
+    # a window beyond the run, reversed, NaN, of three times, or between two samples would average nothing (NaN)
+    from hpsjax.simulation import summary_metrics
+    from hpsjax.vehicle import RollPlane
+
+    n = 20
+    excitation = Excitation(jnp.zeros((2, 2 * n + 1)), jnp.zeros((2, 2 * n + 1)), jnp.full(2 * n + 1, 2.0))
+    trajectory = simulate(RollPlane(), Strut(), excitation, 1e-3)
+    assert np.isfinite(float(summary_metrics(trajectory, 1e-3, window=(0.005, 0.015))["rms_roll_angle"]))
+    with pytest.raises(ValueError, match=r"window = .*(allowed range|must be two times)"):
+        summary_metrics(trajectory, 1e-3, window=window)
 
 
 # ----- signals --------------------------------------------------------------------------------------------------

@@ -433,8 +433,9 @@ def test_optimise_command_and_simulate_with_its_design(tmp_path, capsys):
     config = _design_config(
         tmp_path, 'steps = 2\nloads = 2\nvariables = { "strut.damper_coefficients[1]" = [1000.0, 15000.0] }\n'
     )
-    out = tmp_path / "design.json"
-    assert main(["optimise", str(config), "--json", str(out)]) == 0
+    out, figures = tmp_path / "design.json", tmp_path / "figures"
+    assert main(["optimise", str(config), "--json", str(out), "--plot", str(figures)]) == 0
+    assert sorted(p.name for p in figures.iterdir()) == ["loads.png", "time_histories.png"]
     result = json.loads(out.read_text())
     assert set(result["design"]) == {"strut.damper_coefficients[1]"}
     assert result["units"]["wk_rms_sprung_acceleration"] == "m/s^2" and isinstance(result["warnings"], list)

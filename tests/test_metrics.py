@@ -153,6 +153,23 @@ def test_gradients_finite_at_zero_signal():
         np.testing.assert_array_equal(gradient, 0.0)
 
 
+def test_a_nan_or_infinite_signal_is_not_reported_as_zero():
+    # a diverged run must not read as a perfectly smooth one: NaN and inf propagate through the root of the metric,
+    # in the value and in the forward-mode tangent (the custom JVP of the Wk RMS)
+    signal_ = jnp.asarray(_sine(3.0, 2.0, 1e-3))
+    for bad, expected in ((jnp.nan, np.isnan), (jnp.inf, lambda v: np.isnan(v) or np.isinf(v))):
+        x = signal_.at[700].set(bad)
+        for fn in (
+            metrics.rms,
+            lambda a: metrics.vdv(a, 1e-3),
+            lambda a: metrics.vdv(a, 1e-3, weighted=False),
+            lambda a: metrics.wk_weighted_rms(a, 1e-3),
+        ):
+            assert expected(float(fn(x)))
+    _, tangent = jax.jvp(lambda a: metrics.wk_weighted_rms(a, 1e-3), (signal_.at[5].set(jnp.nan),), (signal_,))
+    assert np.isnan(float(tangent))
+
+
 def test_vmap_and_broadcasting_equal_a_loop():
     dt = 1e-3
     batch = jnp.asarray(np.random.default_rng(2).standard_normal((3, 2000)))

@@ -151,13 +151,8 @@ def run(spec: Run) -> tuple[Trajectory, dict[str, float]]:
     return trajectory, metrics
 
 
-def output_target(option: str, path: str | os.PathLike[str]) -> Path:
-    """Check an output path before the run; return it as a `Path`. Missing folders are created when written.
-
-    Refused: a NUL character, a name longer than the system allows, a directory, a folder that is a file.
-    """
-    text = os.fspath(path)
-    where = f"{option} {cut(repr(text))}"
+def _checked_path(where: str, text: str) -> Path:
+    """`text` as a `Path`, refused with a NUL character or a name longer than the system allows."""
     if "\0" in text:
         raise ConfigError(f"{where}: a file name cannot contain a NUL character")
     target = Path(text)
@@ -168,11 +163,41 @@ def output_target(option: str, path: str | os.PathLike[str]) -> Path:
     too_long = next((part for part in target.parts if len(os.fsencode(part)) > max_name), None)
     if too_long is not None:
         raise ConfigError(f"{where}: a file or folder name is longer than the system's {max_name} bytes")
-    if target.is_dir():
-        raise ConfigError(f"{where}: is a directory")
+    return target
+
+
+def _check_folder_above(where: str, target: Path) -> None:
     folder = existing_folder(target)
     if not folder.is_dir():
         raise ConfigError(f"{where}: {cut(repr(str(folder)))} is not a folder")
+
+
+def output_target(option: str, path: str | os.PathLike[str]) -> Path:
+    """Check an output path before the run; return it as a `Path`. Missing folders are created when written.
+
+    Refused: a NUL character, a name longer than the system allows, a directory, a folder that is a file.
+    """
+    text = os.fspath(path)
+    where = f"{option} {cut(repr(text))}"
+    target = _checked_path(where, text)
+    if target.is_dir():
+        raise ConfigError(f"{where}: is a directory")
+    _check_folder_above(where, target)
+    return target
+
+
+def output_folder(option: str, path: str | os.PathLike[str]) -> Path:
+    """Check an output folder before the run (it and the folders above it are created when written); return it.
+
+    Refused: a NUL character, a name longer than the system allows, a file where the folder or one above it
+    should be.
+    """
+    text = os.fspath(path)
+    where = f"{option} {cut(repr(text))}"
+    target = _checked_path(where, text)
+    if target.exists() and not target.is_dir():
+        raise ConfigError(f"{where}: exists and is not a folder")
+    _check_folder_above(where, target / "figure.png")
     return target
 
 
@@ -280,6 +305,7 @@ __all__ = [
     "envelope_warnings",
     "make_payload",
     "metrics_table",
+    "output_folder",
     "output_target",
     "run",
     "run_config",
