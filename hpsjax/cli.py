@@ -115,10 +115,10 @@ def _check_plotting(args: argparse.Namespace) -> None:
 def _simulate(args: argparse.Namespace) -> int:
     from hpsjax.config import ConfigError, load_config, run
     from hpsjax.config.runner import (
-        envelope_warnings,
         make_payload,
         metrics_table,
         output_target,
+        run_warnings,
         same_file,
         write_outputs,
     )
@@ -134,7 +134,7 @@ def _simulate(args: argparse.Namespace) -> int:
                 raise ConfigError(f"--design: {error}") from None
         spec = load_config(args.config, strut=strut)
         trajectory, metrics = run(spec)
-        return spec, trajectory, metrics, envelope_warnings(metrics, trajectory)
+        return spec, trajectory, metrics, run_warnings(spec, metrics, trajectory)
 
     try:
         json_path = None if args.json is None else output_target("--json", args.json)

@@ -47,6 +47,8 @@ CASES = {
     "huge integer seed": (road(kind='"iso8608"', road_class='"C"', seed="1" + "0" * 30), None, "[road] seed"),
     # values near the float limits
     "duration 1e308": (edited(BUMP, "road", duration="1e308"), None, "[road] duration"),
+    # half a time step rounds to no step at all (round() halves to even)
+    "duration dt/2": (edited(edited(BUMP, "road", duration="2.5e-4"), "solver", dt="5e-4"), None, "rounds to 0 steps"),
     "dt 1e-300": (edited(BUMP, "solver", dt="1e-300"), None, "max_steps"),
     "dt 1e308": (edited(BUMP, "solver", dt="1e308"), None, "[solver] dt"),
     "sprung mass 1e308": (edited(BUMP, "vehicle", sprung_mass="1e308"), None, "[vehicle] sprung_mass"),

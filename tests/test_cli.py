@@ -551,6 +551,26 @@ def test_envelope_warnings_name_the_gas_range_and_the_small_angle_limit():
     assert len(hot) == 1 and "90 MPa, above the 80 MPa" in hot[0]
 
 
+def test_simulate_warns_of_tyre_lift_off_and_end_stop_contact_with_numbers(tmp_path, capsys):
+    """A 0.4 m bump at 10 m/s throws the wheel off the ground and drives the strut onto its bump stop: both are
+    said on stderr and in the JSON's `warnings`, with the times and forces of the run's own history."""
+    from hpsjax.cli import main
+
+    config = write(tmp_path, edited(BUMP, "road", height="0.4", speed="10.0", duration="0.4"))
+    out = tmp_path / "run.json"
+    assert main(["simulate", str(config), "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    stderr = capsys.readouterr().err
+    lift = [w for w in result["warnings"] if w.startswith("tyre lift-off")]
+    stop = [w for w in result["warnings"] if w.startswith("end-stop contact: the bump stop")]
+    assert len(lift) == 1 and len(stop) == 1 and all(w in stderr for w in lift + stop)
+    assert result["metrics"]["min_tyre_force"] == 0.0 and result["metrics"]["peak_end_stop_force"] > 1e4
+    assert f"peak force {result['metrics']['peak_end_stop_force'] / 1e3:.3g} kN" in stop[0]
+    # the bump of the documented example stays on the ground and off the stops: no such warning
+    assert main(["simulate", str(write(tmp_path, BUMP)), "--json", str(out)]) == 0
+    assert not [w for w in json.loads(out.read_text())["warnings"] if "lift-off" in w or "end-stop" in w]
+
+
 def test_script_outputs_in_missing_folders_are_accepted_and_created_only_when_written(tmp_path):
     """The quick start's `--json results/design_4s4.json` on a fresh clone: a missing folder is no error, nothing
     is created before the run, and writing creates it; a file where a folder should be is refused."""

@@ -190,6 +190,12 @@ def test_reduced_design_run_beats_grid():
         "strut",  # the index of the strut whose full-stroke pressure binds first (0 on a quarter car)
     }
     assert summary["static_state"]["strut"] == 0
+    assert not [w for w in result.warnings if "best grid point" in w]
+    # stopped after one step from the box centre, the optimiser is behind the grid: the user is told, with numbers
+    summary, result = design.run_study(study, steps=1, grid=5, progress=False)
+    assert not summary["gradient_no_worse_than_grid_within_1pct"]
+    (said,) = [w for w in result.warnings if "best grid point" in w]
+    assert f"{summary['grid']['best_objective']:.6g}" in said and said in summary["warnings"]
 
 
 def test_preset_objective_is_the_simulators_metric():

@@ -363,8 +363,11 @@ def _step_count(duration: float, dt: float, max_steps: int) -> int:
             f"[road] duration = {duration!r} s at [solver] dt = {dt!r} s is {steps:.3g} steps, more than "
             f"[solver] max_steps = {max_steps}: shorten the duration, raise dt, or raise max_steps deliberately"
         )
-    if steps < 0.5:
-        raise ConfigError(f"[road] duration = {duration!r} s is shorter than half a time step ([solver] dt = {dt!r} s)")
+    if round(steps) < 1:  # round() halves to even: 0.5 steps is 0
+        raise ConfigError(
+            f"[road] duration = {duration!r} s at [solver] dt = {dt!r} s rounds to 0 steps (n_steps = "
+            f"round(duration/dt)): the allowed range is duration > dt/2 = {dt / 2!r} s"
+        )
     return round(steps)
 
 

@@ -126,6 +126,14 @@ def envelope_warnings(metrics: dict[str, float], trajectory: Trajectory) -> list
     return warnings
 
 
+def run_warnings(spec: Run, metrics: dict[str, float], trajectory: Trajectory) -> list[str]:
+    """Every warning of a run: `envelope_warnings`, then tyre lift-off and end-stop contact per wheel and strut
+    (`hpsjax.design.trajectory_warnings`: how long, how often, the minimum tyre force and the peak stop force)."""
+    from hpsjax.design import trajectory_warnings
+
+    return envelope_warnings(metrics, trajectory) + trajectory_warnings(trajectory, spec.dt, spec.vehicle)
+
+
 def run(spec: Run) -> tuple[Trajectory, dict[str, float]]:
     """Simulate a resolved configuration and return the trajectory and its metrics as plain floats."""
     try:
@@ -294,7 +302,7 @@ def run_config(
         raise ConfigError(f"--json and --plot name the same file {str(json_target)!r}: give two files")
     spec = load_config(path)
     trajectory, metrics = run(spec)
-    payload = make_payload(spec, metrics, envelope_warnings(metrics, trajectory), trajectory)
+    payload = make_payload(spec, metrics, run_warnings(spec, metrics, trajectory), trajectory)
     write_outputs(spec, trajectory, payload, json_path=json_target, plot_path=plot_target)
     return payload
 
@@ -309,6 +317,7 @@ __all__ = [
     "output_target",
     "run",
     "run_config",
+    "run_warnings",
     "same_file",
     "write_outputs",
 ]

@@ -14,6 +14,7 @@
 
 from hpsjax.design.diagnostics import design_warnings as design_warnings
 from hpsjax.design.diagnostics import load_warnings as load_warnings
+from hpsjax.design.diagnostics import trajectory_warnings as trajectory_warnings
 from hpsjax.design.files import read_design_strut as read_design_strut
 from hpsjax.design.files import result_json as result_json
 from hpsjax.design.files import strut_table as strut_table

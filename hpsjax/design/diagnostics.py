@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax.design.loads import static_response
-from hpsjax.design.study import Study, full_stroke_pressure, strut_states
+from hpsjax.design.study import Study, contact_statistics, full_stroke_pressure, strut_states
 from hpsjax.full_vehicle import CORNERS, FullVehicle
 from hpsjax.strut import equivalent_damping
 
@@ -43,24 +43,9 @@ def _wheels(vehicle) -> list[str]:
     )
 
 
-def run_warnings(study: Study, design: dict, aux: dict | None = None) -> list[str]:
-    """Tyre lift-off and end-stop contact in the study's run of `design`, from `Study.evaluate`'s `aux` (evaluated
-    here when not given)."""
-    if aux is None:
-        aux = jax.jit(study.evaluate)(design)[1]
-    keys = (
-        "liftoff_time",
-        "liftoff_episodes",
-        "min_tyre_force_per_wheel",
-        "bump_stop_time",
-        "rebound_stop_time",
-        "peak_bump_stop_force",
-        "peak_rebound_stop_force",
-    )
-    a = {k: np.atleast_1d(np.asarray(aux[k])) for k in keys}
-    duration = study.duration
+def _contact_sentences(a: dict, duration: float, wheels: list[str]) -> list[str]:
     out = []
-    for i, wheel in enumerate(_wheels(study.vehicle)):
+    for i, wheel in enumerate(wheels):
         total = float(a["liftoff_time"][i])
         if total > 0:
             out.append(
@@ -77,6 +62,34 @@ def run_warnings(study: Study, design: dict, aux: dict | None = None) -> list[st
                     f"{float(a[f'peak_{side}_stop_force'][i]) / 1e3:.3g} kN"
                 )
     return out
+
+
+_CONTACT_KEYS = (
+    "liftoff_time",
+    "liftoff_episodes",
+    "min_tyre_force_per_wheel",
+    "bump_stop_time",
+    "rebound_stop_time",
+    "peak_bump_stop_force",
+    "peak_rebound_stop_force",
+)
+
+
+def run_warnings(study: Study, design: dict, aux: dict | None = None) -> list[str]:
+    """Tyre lift-off and end-stop contact in the study's run of `design`, from `Study.evaluate`'s `aux` (evaluated
+    here when not given)."""
+    if aux is None:
+        aux = jax.jit(study.evaluate)(design)[1]
+    a = {k: np.atleast_1d(np.asarray(aux[k])) for k in _CONTACT_KEYS}
+    return _contact_sentences(a, study.duration, _wheels(study.vehicle))
+
+
+def trajectory_warnings(trajectory, dt: float, vehicle) -> list[str]:
+    """Tyre lift-off and end-stop contact in a simulated trajectory of `vehicle` (one run, not a batch): the
+    sentences of `run_warnings`, for `hpsjax simulate` and any user of `hpsjax.simulate`."""
+    history = {k: np.asarray(trajectory.history[k]) for k in ("tyre_force", "end_stop_force")}
+    a = {k: np.atleast_1d(np.asarray(v)) for k, v in contact_statistics(history, dt).items()}
+    return _contact_sentences(a, dt * history["tyre_force"].shape[-1], _wheels(vehicle))
 
 
 def bound_warnings(study: Study, design: dict) -> list[str]:
@@ -237,4 +250,5 @@ __all__ = [
     "masking_warnings",
     "run_warnings",
     "static_warnings",
+    "trajectory_warnings",
 ]

@@ -270,6 +270,16 @@ def run_study(
         summary["grid"] = {k: g[k] for k in ("points", "best_objective", "best_design", "axes", "values", "feasible")}
         simulations["grid"] = g["points"]
         summary["gradient_no_worse_than_grid_within_1pct"] = bool(result.objective <= 1.01 * g["best_objective"])
+        if not summary["gradient_no_worse_than_grid_within_1pct"]:
+            # the list `summary["warnings"]` is `result.warnings`: the result's users (the JSON, the command line)
+            # see it too
+            best = ", ".join(f"{k} = {float(v):.4g}" for k, v in g["best_design"].items())
+            result.warnings.append(
+                f"the optimiser's objective {result.objective:.6g} is "
+                f"{100 * (result.objective / g['best_objective'] - 1):.1f} % above the best grid point's "
+                f"{g['best_objective']:.6g} (at {best}): it stopped early or in a local minimum; run more steps, or "
+                "start from the grid's best point (run_study(..., start=...))"
+            )
     else:
         summary["grid"] = None
     summary["simulations"] = simulations

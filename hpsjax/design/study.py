@@ -186,6 +186,23 @@ def strut_states(vehicle, strut: Strut):
     return struts, setup.charge
 
 
+def contact_statistics(history: dict, dt: float) -> dict:
+    """Tyre lift-off and end-stop contact of a run, per wheel and strut, from its `tyre_force` and `end_stop_force`
+    histories (time last): the time off the ground or on each stop (s), the number of lift-offs, the minimum tyre
+    force and the peak stop forces (N). The numbers of `hpsjax.design.run_warnings`' sentences."""
+    tyre, stop = history["tyre_force"], history["end_stop_force"]
+    lifted = tyre <= 0.0
+    return {
+        "liftoff_time": dt * jnp.sum(lifted, axis=-1),
+        "liftoff_episodes": jnp.sum(lifted[..., 1:] & ~lifted[..., :-1], axis=-1) + lifted[..., 0],
+        "min_tyre_force_per_wheel": jnp.min(tyre, axis=-1),
+        "bump_stop_time": dt * jnp.sum(stop > 0.0, axis=-1),
+        "rebound_stop_time": dt * jnp.sum(stop < 0.0, axis=-1),
+        "peak_bump_stop_force": jnp.max(jnp.maximum(stop, 0.0), axis=-1),
+        "peak_rebound_stop_force": jnp.max(jnp.maximum(-stop, 0.0), axis=-1),
+    }
+
+
 @dataclasses.dataclass(frozen=True)
 class Study:
     """A design study.
@@ -383,18 +400,10 @@ class Study:
             hard.append(all_metrics["cone_strikes"] == 0)
         objective = value + self.metric_scale * c.penalty * penalty
         feasible = jnp.all(jnp.stack(hard)) if hard else jnp.asarray(True)
-        lifted = h["tyre_force"] <= 0.0
-        bump, rebound = h["end_stop_force"] > 0.0, h["end_stop_force"] < 0.0
         aux = {
             "metric": value,
             # per wheel and strut, for the warnings: time off the ground or on a stop (s), lift-off episodes
-            "liftoff_time": self.dt * jnp.sum(lifted, axis=-1),
-            "liftoff_episodes": jnp.sum(lifted[..., 1:] & ~lifted[..., :-1], axis=-1) + lifted[..., 0],
-            "min_tyre_force_per_wheel": jnp.min(h["tyre_force"], axis=-1),
-            "bump_stop_time": self.dt * jnp.sum(bump, axis=-1),
-            "rebound_stop_time": self.dt * jnp.sum(rebound, axis=-1),
-            "peak_bump_stop_force": jnp.max(jnp.maximum(h["end_stop_force"], 0.0), axis=-1),
-            "peak_rebound_stop_force": jnp.max(jnp.maximum(-h["end_stop_force"], 0.0), axis=-1),
+            **contact_statistics(h, self.dt),
             "metrics": all_metrics,
             "peak_gas_pressure": jnp.max(h["gas_pressure"]),
             "max_compression": jnp.max(travel),
