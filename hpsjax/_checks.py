@@ -7,6 +7,7 @@ functions themselves stay NaN-free only on their documented domain (see docs/gui
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import jax
@@ -26,6 +27,41 @@ def _describe(value: np.ndarray) -> str:
     return f"array of shape {value.shape} (offending entry {float(flat[0])!r})"
 
 
+def _range_text(lower, upper, lower_inclusive: bool, upper_inclusive: bool) -> str:
+    lo = "-inf" if lower is None else f"{lower:g}"
+    hi = "inf" if upper is None else f"{upper:g}"
+    left = "[" if (lower is not None and lower_inclusive) else "("
+    right = "]" if (upper is not None and upper_inclusive) else ")"
+    return f"{left}{lo}, {hi}{right}"
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _numbers(name: str, value: Any, unit: str, allowed: str) -> np.ndarray:
+    """`value` as a float array, or `TypeError` naming the parameter: text, `None`, booleans (True is not 1 m^2)
+    and anything else that is not a real number or an array of them."""
+    refused = TypeError(f"{name} = {_short(value)} is not a number: expected a value in {allowed} {unit}")
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise refused
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nesting
+        raise refused from None
+    if raw.dtype.kind == "O":  # huge Python integers, or mixed objects
+        try:
+            raw = np.asarray(value, dtype=float)
+        except OverflowError:
+            raise ValueError(f"{name} = {_short(value)} {unit} is outside the allowed range {allowed} {unit}") from None
+        except (TypeError, ValueError):
+            raise refused from None
+    if raw.dtype.kind not in "iuf":
+        raise refused
+    return raw.astype(float)
+
+
 def check_range(
     name: str,
     value: Any,
@@ -35,35 +71,41 @@ def check_range(
     upper: float | None = None,
     lower_inclusive: bool = False,
     upper_inclusive: bool = True,
+    shape: tuple[int, ...] | None = None,
 ) -> None:
-    """Raise `ValueError` unless every entry of `value` is finite and inside the interval.
+    """Raise `ValueError` unless every entry of `value` is finite and inside the interval (and, given `shape`,
+    `value` broadcasts to that shape); `TypeError` unless it is a real number or an array of them.
 
     The message names the parameter, the offending value, its unit and the allowed range, e.g.
     ``temperature = -3.0 K is outside the allowed range (0, inf) K``.
     """
     if not is_concrete(value):
         return
-    array = np.asarray(value, dtype=float)
+    allowed = _range_text(lower, upper, lower_inclusive, upper_inclusive)
+    array = _numbers(name, value, unit, allowed)
+    if shape is not None:
+        try:
+            fits = np.broadcast_shapes(array.shape, shape) == tuple(shape)
+        except ValueError:
+            fits = False
+        if not fits:
+            expected = "a single number" if shape == () else f"a number or {shape[0]} numbers"
+            raise ValueError(f"{name} = {_short(value)} {unit} has shape {array.shape}: expected {expected}")
     bad = ~np.isfinite(array)
     if lower is not None:
         bad |= (array < lower) if lower_inclusive else (array <= lower)
     if upper is not None:
         bad |= (array > upper) if upper_inclusive else (array >= upper)
     if np.any(bad):
-        lo = "-inf" if lower is None else f"{lower:g}"
-        hi = "inf" if upper is None else f"{upper:g}"
-        left = "[" if (lower is not None and lower_inclusive) else "("
-        right = "]" if (upper is not None and upper_inclusive) else ")"
         offending = array[bad] if array.ndim else array
         raise ValueError(
-            f"{name} = {_describe(np.asarray(offending))} {unit} is outside the allowed range "
-            f"{left}{lo}, {hi}{right} {unit}"
+            f"{name} = {_describe(np.asarray(offending))} {unit} is outside the allowed range {allowed} {unit}"
         )
 
 
-def check_positive(name: str, value: Any, unit: str) -> None:
-    """Raise `ValueError` unless every entry of `value` is finite and strictly positive."""
-    check_range(name, value, unit, lower=0.0)
+def check_positive(name: str, value: Any, unit: str, *, shape: tuple[int, ...] | None = None) -> None:
+    """Raise `ValueError` unless every entry of `value` is finite and strictly positive (see `check_range`)."""
+    check_range(name, value, unit, lower=0.0, shape=shape)
 
 
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
@@ -72,9 +114,37 @@ def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
         raise ValueError(f"{name} = {value!r} is not one of {', '.join(map(repr, choices))}")
 
 
-def check_unit_interval(name: str, value: Any) -> None:
+def check_unit_interval(name: str, value: Any, *, shape: tuple[int, ...] | None = None) -> None:
     """Raise `ValueError` unless every entry of `value` lies in [0, 1] (valve openings)."""
-    check_range(name, value, "(fraction open)", lower=0.0, upper=1.0, lower_inclusive=True)
+    check_range(name, value, "(fraction open)", lower=0.0, upper=1.0, lower_inclusive=True, shape=shape)
+
+
+def machine_memory() -> float | None:
+    """This machine's physical memory, bytes (None where the system does not say)."""
+    try:
+        return float(os.sysconf("SC_PAGE_SIZE")) * float(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def check_allocation(what: str, n_bytes: float, advice: str) -> None:
+    """Raise `ValueError` before allocating arrays of `n_bytes` that exceed this machine's physical memory: a run
+    that cannot fit is refused with its size, instead of failing in the allocator."""
+    total = machine_memory()
+    if total is not None and not n_bytes <= total:
+        raise ValueError(
+            f"{what} needs {n_bytes / 2**30:.3g} GiB, more than this machine's {total / 2**30:.3g} GiB of memory: "
+            f"{advice}"
+        )
+
+
+def check_seed(name: str, seed: Any) -> None:
+    """Raise unless `seed` is an integer >= 0 (`numpy.random.default_rng`'s seed): the same seed gives the same
+    random input, so `None` (fresh entropy) and booleans are refused."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"{name} = {_short(seed)} is not an integer: expected an integer >= 0")
+    if seed < 0:
+        raise ValueError(f"{name} = {seed} is outside the allowed range [0, inf)")
 
 
 def check_window(window: Any, dt: Any, n_samples: int) -> None:
@@ -94,4 +164,14 @@ def check_window(window: Any, dt: Any, n_samples: int) -> None:
         )
 
 
-__all__ = ["check_choice", "check_positive", "check_range", "check_unit_interval", "check_window", "is_concrete"]
+__all__ = [
+    "check_allocation",
+    "check_choice",
+    "check_positive",
+    "check_range",
+    "check_seed",
+    "check_unit_interval",
+    "check_window",
+    "is_concrete",
+    "machine_memory",
+]

@@ -69,7 +69,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_positive, check_range, is_concrete
+from hpsjax._checks import check_allocation, check_positive, check_range, is_concrete
 from hpsjax.strut import Charge, Strut, charge, cylinder_pressure, end_stop_energy, end_stop_force
 from hpsjax.tyre import MagicFormulaTyre, default_tyre, slip_angle_rate
 from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
@@ -155,11 +155,11 @@ class FullVehicle:
 
     def validate(self) -> None:
         """Raise `ValueError` naming the parameter for any value outside its physical range."""
-        check_positive("sprung_mass", self.sprung_mass, "kg")
-        check_positive("roll_inertia", self.roll_inertia, "kg m^2")
-        check_positive("pitch_inertia", self.pitch_inertia, "kg m^2")
-        check_positive("yaw_inertia", self.yaw_inertia, "kg m^2")
-        check_positive("wheelbase", self.wheelbase, "m")
+        check_positive("sprung_mass", self.sprung_mass, "kg", shape=())
+        check_positive("roll_inertia", self.roll_inertia, "kg m^2", shape=())
+        check_positive("pitch_inertia", self.pitch_inertia, "kg m^2", shape=())
+        check_positive("yaw_inertia", self.yaw_inertia, "kg m^2", shape=())
+        check_positive("wheelbase", self.wheelbase, "m", shape=())
         if is_concrete((self.wheelbase, self.cg_to_front_axle)):
             check_range(
                 "cg_to_front_axle",
@@ -168,11 +168,12 @@ class FullVehicle:
                 lower=0.0,
                 upper=float(self.wheelbase),
                 upper_inclusive=False,
+                shape=(),
             )
-        check_range("cg_height", self.cg_height, "m", lower=0.0, upper=5.0)
-        check_range("track_width", self.track_width, "m", lower=0.0, upper=5.0)
+        check_range("cg_height", self.cg_height, "m", lower=0.0, upper=5.0, shape=())
+        check_range("track_width", self.track_width, "m", lower=0.0, upper=5.0, shape=(2,))
         if self.strut_spacing is not None:
-            check_positive("strut_spacing", self.strut_spacing, "m")
+            check_positive("strut_spacing", self.strut_spacing, "m", shape=(2,))
             if is_concrete((self.strut_spacing, self.track_width)) and np.any(
                 np.broadcast_to(np.asarray(self.strut_spacing, dtype=float), (2,))
                 > np.broadcast_to(np.asarray(self.track_width, dtype=float), (2,))
@@ -189,14 +190,17 @@ class FullVehicle:
                 lower=-1.0,
                 upper=float(self.cg_height),
                 upper_inclusive=False,
+                shape=(2,),
             )
-        check_positive("unsprung_mass", self.unsprung_mass, "kg")
-        check_range("wheel_centre_height", self.wheel_centre_height, "m", lower=0.0, lower_inclusive=True, upper=2.0)
-        check_positive("tyre_stiffness", self.tyre_stiffness, "N/m")
-        check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True)
+        check_positive("unsprung_mass", self.unsprung_mass, "kg", shape=(2,))
+        check_range(
+            "wheel_centre_height", self.wheel_centre_height, "m", lower=0.0, lower_inclusive=True, upper=2.0, shape=(2,)
+        )
+        check_positive("tyre_stiffness", self.tyre_stiffness, "N/m", shape=(2,))
+        check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True, shape=(2,))
         self.tyre.validate()
         if self.nominal_sprung_mass is not None:
-            check_positive("nominal_sprung_mass", self.nominal_sprung_mass, "kg")
+            check_positive("nominal_sprung_mass", self.nominal_sprung_mass, "kg", shape=())
         if self.strut_rear is not None:
             self.strut_rear.validate()
 
@@ -749,6 +753,9 @@ def road_excitation(
     """
     from hpsjax.road import Flat, sample_wheel_paths
 
+    if isinstance(n_steps, (int, np.integer)) and not isinstance(n_steps, bool):
+        # four tracks' heights and rates and the steering at 2N + 1 half steps, and as much again while sampling
+        check_allocation(f"n_steps = {n_steps}", 2 * 8.0 * 9 * (2 * float(n_steps) + 1), "shorten the run or raise dt")
     time = 0.5 * jnp.asarray(dt, dtype=float) * jnp.arange(2 * int(n_steps) + 1)
     if hasattr(speed, "speed"):  # a speed history U(t)
         if not all(road is None or isinstance(road, Flat) for road in (left, right)):

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
+from hpsjax._checks import check_allocation, check_choice, check_positive, check_range, check_seed, is_concrete
 
 #: Reference spatial frequency of ISO 8608, cycles/m.
 ISO8608_REFERENCE_WAVENUMBER = 0.1  # cycles/m
@@ -370,7 +370,12 @@ def _random_profile_setup(
     n_max = nyquist if n_max is None else n_max
     check_range("n_max", n_max, "cycles/m", lower=n_min, upper=nyquist)
     check_range("ramp_length", ramp_length, "m", lower=0.0, upper=length, lower_inclusive=True)
-    n_points = math.ceil(length / spacing - 1e-9)
+    n_points = length / spacing  # a float first: 1e12 m would not fit in any memory
+    # the synthesis holds about six float arrays of the grid (distance, harmonics, their spectrum, the profile)
+    check_allocation(
+        f"a random profile of length = {length:g} m at spacing = {spacing:g} m", 48.0 * n_points, "shorten it"
+    )
+    n_points = math.ceil(n_points - 1e-9)
     distance = spacing * np.arange(n_points + 1)
     return n_max, n_points, nyquist, distance
 
@@ -417,6 +422,7 @@ def iso8608_profile(
     Returns:
         A `SampledProfile` with N + 1 points.
     """
+    check_seed("seed", seed)
     n_max, n_points, _, distance = _random_profile_setup(road_class, length, spacing, n_min, n_max, ramp_length)
     k, _, amplitude = _harmonic_amplitudes(ISO8608_CLASS_PSD[road_class], n_points, spacing, n_min, n_max)
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=k.size)
@@ -511,6 +517,7 @@ def two_track_iso8608(
     check_positive("track_width", track_width, "m")
     n_max, n_points, _, distance = _random_profile_setup(road_class, length, spacing, n_min, n_max, ramp_length)
     k, n_k, amplitude = _harmonic_amplitudes(ISO8608_CLASS_PSD[road_class], n_points, spacing, n_min, n_max)
+    check_seed("seed", seed)
     rng = np.random.default_rng(seed)
     phase_left = rng.uniform(0.0, 2.0 * np.pi, size=k.size)
     phase_own = rng.uniform(0.0, 2.0 * np.pi, size=k.size)
@@ -579,6 +586,7 @@ def belgian_paving(
     check_range("crown_height", crown_height, "m", lower=0.0, lower_inclusive=True)
     n_max, n_points, _, distance = _random_profile_setup("D", length, spacing, n_min, None, ramp_length)
     k, _, amplitude = _harmonic_amplitudes(BELGIAN_PAVING_PSD, n_points, spacing, n_min, n_max)
+    check_seed("seed", seed)
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, size=k.size)
     periodic = _synthesise(amplitude * np.exp(1j * phase), k, n_points)
     random_part = np.append(periodic, periodic[0])
@@ -773,6 +781,7 @@ def two_track_belgian_paving(
     check_positive("track_width", track_width, "m")
     n_max, n_points, _, distance = _random_profile_setup("D", length, spacing, n_min, None, ramp_length)
     k, n_k, amplitude = _harmonic_amplitudes(BELGIAN_PAVING_PSD, n_points, spacing, n_min, n_max)
+    check_seed("seed", seed)
     rng = np.random.default_rng(seed)
     phase_left = rng.uniform(0.0, 2.0 * np.pi, size=k.size)
     phase_own = rng.uniform(0.0, 2.0 * np.pi, size=k.size)

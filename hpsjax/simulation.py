@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax import full_vehicle, metrics
-from hpsjax._checks import check_positive, check_range, check_window, is_concrete
+from hpsjax._checks import check_allocation, check_positive, check_range, check_window, is_concrete
 from hpsjax._fusion import computed_once
 from hpsjax.full_vehicle import FullExcitation, FullSetup, FullVehicle
 from hpsjax.gas import polytropic_spring_rate
@@ -103,13 +103,23 @@ class Excitation(NamedTuple):
         check_positive("speed", speed, "m/s")
         check_positive("duration", duration, "s")
         check_positive("dt", dt, "s")
-        n = int(round(duration / dt))
+        steps = duration / dt
+        # the excitation's three arrays of 2N + 1 half-step samples per track, and about as much while sampling
+        check_allocation(
+            f"duration = {duration:g} s at dt = {dt:g} s ({steps:.3g} steps)",
+            2 * 8.0 * 3 * (2 * steps + 1) * (1 if vehicle is None else vehicle.n_struts),
+            "shorten the run or raise dt",
+        )
+        n = int(round(steps))
         if n < 1:
             raise ValueError(f"duration = {duration:g} s is shorter than one time step dt = {dt:g} s")
         tracks = 1 if vehicle is None else vehicle.n_struts
         roads = list(road) if isinstance(road, (list, tuple)) else [road] * tracks
         if len(roads) != tracks:
             raise ValueError(f"road: {len(roads)} wheel track(s) given, the vehicle has {tracks}")
+        for r in roads:
+            if not callable(getattr(r, "height", None)):
+                raise TypeError(f"road = {_short(r)} is not a road profile: expected one of hpsjax.road's")
         samples = [sample_road(r, speed, dt, n) for r in roads]
         height = jnp.stack([jnp.asarray(z) for z, _ in samples])
         rate = jnp.stack([jnp.asarray(zr) for _, zr in samples])
@@ -604,6 +614,60 @@ class Trajectory(NamedTuple):
 _simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs", "checkpoint"))
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _check_excitation_shapes(excitation: Excitation | FullExcitation, tracks: int) -> None:
+    """The excitation's arrays as `simulate` reads them: road height and rate (tracks, 2N + 1), the third input
+    (2N + 1,), N >= 1 (shapes are known even for traced arrays, so this runs inside `jit` too)."""
+    kind = type(excitation).__name__
+    height, rate, third = (np.shape(getattr(excitation, name)) for name in type(excitation)._fields[:3])
+    third_name = type(excitation)._fields[2]
+    if len(height) != 2 or height[0] != tracks or height[1] < 3 or height[1] % 2 == 0:
+        raise ValueError(
+            f"{kind}.road_height has shape {height}: expected ({tracks}, 2N + 1) with N >= 1 steps, one row per "
+            f"wheel track of this vehicle ({tracks}) sampled at the half steps k dt/2, k = 0..2N"
+        )
+    if rate != height:
+        raise ValueError(f"{kind}.road_rate has shape {rate}: expected the road height's {height}")
+    if third != (height[1],):
+        raise ValueError(f"{kind}.{third_name} has shape {third}: expected ({height[1]},), one value per half step")
+
+
+@functools.cache
+def output_names(vehicle_type: type) -> frozenset[str]:
+    """The names `simulate(..., outputs=...)` can keep for a vehicle class: the outputs of its right-hand side
+    (found by tracing it abstractly once, `jax.eval_shape`, on the default vehicle and strut) and `commands`."""
+    vehicle = vehicle_type()
+    n = 1
+    if vehicle_type is FullVehicle:
+        excitation = FullExcitation(jnp.zeros((4, 2 * n + 1)), jnp.zeros((4, 2 * n + 1)), jnp.zeros(2 * n + 1), 10.0)
+    else:
+        tracks = vehicle.n_struts
+        excitation = Excitation(jnp.zeros((tracks, 2 * n + 1)), jnp.zeros((tracks, 2 * n + 1)), jnp.zeros(2 * n + 1))
+
+    def outputs():
+        setup = make_setup(vehicle, Strut(), excitation)
+        y0 = initial_state(setup)
+        start = tuple(x[0] for x in _step_inputs(excitation)[0])
+        return derivatives(setup, y0, *start, y0.valves)[1]
+
+    return frozenset(jax.eval_shape(outputs)) | {"commands"}
+
+
+def _check_outputs(outputs: Any, vehicle_type: type) -> None:
+    if isinstance(outputs, str) or not all(isinstance(name, str) for name in outputs):
+        raise TypeError(f"outputs = {_short(outputs)} must be a sequence of output names, e.g. ('compression',)")
+    known = output_names(vehicle_type)
+    unknown = [name for name in outputs if name not in known]
+    if unknown:
+        raise ValueError(
+            f"outputs {unknown} of a {vehicle_type.__name__} are not among its outputs: {', '.join(sorted(known))}"
+        )
+
+
 def simulate(
     vehicle: Vehicle,
     strut: Strut,
@@ -689,6 +753,12 @@ def simulate(
         >>> round(float(metrics["max_compression"]) * 1e3, 1)  # mm
         30.6
     """
+    if not isinstance(vehicle, (QuarterCar, RollPlane, FullVehicle)):
+        raise TypeError(
+            f"vehicle = {_short(vehicle)} is not a vehicle: expected an hpsjax QuarterCar, RollPlane or FullVehicle"
+        )
+    if not isinstance(strut, Strut):
+        raise TypeError(f"strut = {_short(strut)} is not an hpsjax.Strut")
     full = isinstance(vehicle, FullVehicle)
     if not isinstance(excitation, FullExcitation if full else Excitation):
         raise TypeError(
@@ -697,10 +767,13 @@ def simulate(
         )
     if full and vehicle.strut_rear is not None:
         full_vehicle.check_axle_struts(strut, vehicle.strut_rear)
+    _check_excitation_shapes(excitation, vehicle.n_struts)
     units = ("m", "m/s", "rad" if full else "m/s^2")
     for name, unit in zip(type(excitation)._fields[:3], units, strict=True):
         check_range(f"excitation.{name}", getattr(excitation, name), unit)  # finite (when concrete)
-    check_positive("dt", dt, "s")
+    check_positive("dt", dt, "s", shape=())
+    if outputs is not None:
+        _check_outputs(outputs, type(vehicle))
     vehicle.validate()
     strut.validate()
     segment_length(checkpoint, excitation.n_steps)  # a ValueError for an unknown schedule, before compiling

@@ -127,25 +127,42 @@ class Strut:
 
     def validate(self) -> None:
         """Raise `ValueError` naming the parameter for any value outside its physical range."""
-        check_positive("piston_area", self.piston_area, "m^2")
-        check_positive("accumulator_volumes", self.accumulator_volumes, "m^3")
-        check_positive("damper_coefficients", self.damper_coefficients, "N s/m")
-        check_positive("bypass_coefficients", self.bypass_coefficients, "N s/m")
-        check_positive("valve3_coefficient", self.valve3_coefficient, "N s/m")
-        check_unit_interval("bypass_valves_open", self.bypass_valves_open)
-        check_unit_interval("valve3_open", self.valve3_open)
-        check_positive("valve_time_constant", self.valve_time_constant, "s")
-        check_positive("bump_travel", self.bump_travel, "m")
-        check_positive("rebound_travel", self.rebound_travel, "m")
-        check_positive("bump_stop_stiffness", self.bump_stop_stiffness, "N/m")
-        check_positive("bump_stop_transition", self.bump_stop_transition, "m")
-        check_range("atmospheric_pressure", self.atmospheric_pressure, "Pa", lower=0.0, upper=1e6, lower_inclusive=True)
+        check_positive("piston_area", self.piston_area, "m^2", shape=())
+        check_positive("accumulator_volumes", self.accumulator_volumes, "m^3", shape=(2,))
+        check_positive("damper_coefficients", self.damper_coefficients, "N s/m", shape=(2,))
+        check_positive("bypass_coefficients", self.bypass_coefficients, "N s/m", shape=(2,))
+        check_positive("valve3_coefficient", self.valve3_coefficient, "N s/m", shape=())
+        check_unit_interval("bypass_valves_open", self.bypass_valves_open, shape=(2,))
+        check_unit_interval("valve3_open", self.valve3_open, shape=())
+        check_positive("valve_time_constant", self.valve_time_constant, "s", shape=())
+        check_positive("bump_travel", self.bump_travel, "m", shape=())
+        check_positive("rebound_travel", self.rebound_travel, "m", shape=())
+        check_positive("bump_stop_stiffness", self.bump_stop_stiffness, "N/m", shape=())
+        check_positive("bump_stop_transition", self.bump_stop_transition, "m", shape=())
+        check_range(
+            "atmospheric_pressure",
+            self.atmospheric_pressure,
+            "Pa",
+            lower=0.0,
+            upper=1e6,
+            lower_inclusive=True,
+            shape=(),
+        )
+        if not isinstance(self.gas, GasModel):
+            raise TypeError(f'gas = {self.gas!r} is not an hpsjax.gas.GasModel: expected e.g. GasModel("bwr-ee")')
         check_choice("damper_law", self.damper_law, DAMPER_LAWS)
-        check_positive("orifice_reference_velocity", self.orifice_reference_velocity, "m/s")
+        check_positive("orifice_reference_velocity", self.orifice_reference_velocity, "m/s", shape=())
+        # static choices: exact types (2.0 accumulators, or levelling = "no", would be compiled into the program)
+        if not isinstance(self.levelling, (bool, np.bool_)):
+            raise TypeError(f"levelling = {self.levelling!r} is not a boolean: expected True or False")
+        if isinstance(self.accumulators, bool) or not isinstance(self.accumulators, (int, np.integer)):
+            raise TypeError(f"accumulators = {self.accumulators!r} is not an integer: expected one of 1, 2")
         check_choice("accumulators", self.accumulators, ACCUMULATOR_COUNTS)
         check_choice("valve_law", self.valve_law, VALVE_LAWS)
         if self.thermal_time_constant_reference_volume is not None:
-            check_positive("thermal_time_constant_reference_volume", self.thermal_time_constant_reference_volume, "m^3")
+            check_positive(
+                "thermal_time_constant_reference_volume", self.thermal_time_constant_reference_volume, "m^3", shape=()
+            )
 
     @property
     def single_accumulator(self) -> bool:

@@ -161,12 +161,12 @@ class QuarterCar:
     n_struts = 1
 
     def validate(self) -> None:
-        check_positive("sprung_mass", self.sprung_mass, "kg")
-        check_positive("unsprung_mass", self.unsprung_mass, "kg")
-        check_positive("tyre_stiffness", self.tyre_stiffness, "N/m")
-        check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True)
+        check_positive("sprung_mass", self.sprung_mass, "kg", shape=())
+        check_positive("unsprung_mass", self.unsprung_mass, "kg", shape=())
+        check_positive("tyre_stiffness", self.tyre_stiffness, "N/m", shape=())
+        check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True, shape=())
         if self.nominal_sprung_mass is not None:
-            check_positive("nominal_sprung_mass", self.nominal_sprung_mass, "kg")
+            check_positive("nominal_sprung_mass", self.nominal_sprung_mass, "kg", shape=())
 
     def replace(self, **changes) -> QuarterCar:
         return dataclasses.replace(self, **changes)
@@ -244,23 +244,31 @@ class RollPlane:
     n_struts = 2
 
     def validate(self) -> None:
-        check_positive("sprung_mass", self.sprung_mass, "kg")
-        check_positive("roll_inertia", self.roll_inertia, "kg m^2")
-        check_positive("track_width", self.track_width, "m")
+        check_positive("sprung_mass", self.sprung_mass, "kg", shape=())
+        check_positive("roll_inertia", self.roll_inertia, "kg m^2", shape=())
+        check_positive("track_width", self.track_width, "m", shape=())
         if self.strut_spacing is not None:
             # struts outboard of the wheels (motion ratio > 1) are allowed, but not beyond twice the track
             upper = 2.0 * float(self.track_width) if is_concrete(self.track_width) else None
-            check_range("strut_spacing", self.strut_spacing, "m", lower=0.0, upper=upper)
+            check_range("strut_spacing", self.strut_spacing, "m", lower=0.0, upper=upper, shape=())
         check_range(
-            "cg_height_above_roll_axis", self.cg_height_above_roll_axis, "m", lower=0.0, lower_inclusive=True, upper=5.0
+            "cg_height_above_roll_axis",
+            self.cg_height_above_roll_axis,
+            "m",
+            lower=0.0,
+            lower_inclusive=True,
+            upper=5.0,
+            shape=(),
         )
-        check_positive("unsprung_mass", self.unsprung_mass, "kg")
-        check_positive("tyre_stiffness", self.tyre_stiffness, "N/m")
-        check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True)
+        check_positive("unsprung_mass", self.unsprung_mass, "kg", shape=())
+        check_positive("tyre_stiffness", self.tyre_stiffness, "N/m", shape=())
+        check_range("tyre_damping", self.tyre_damping, "N s/m", lower=0.0, lower_inclusive=True, shape=())
         if self.nominal_sprung_mass is not None:
-            check_positive("nominal_sprung_mass", self.nominal_sprung_mass, "kg")
-        check_range("roll_centre_height", self.roll_centre_height, "m", lower=-1.0, upper=3.0)
-        check_range("wheel_centre_height", self.wheel_centre_height, "m", lower=0.0, lower_inclusive=True, upper=2.0)
+            check_positive("nominal_sprung_mass", self.nominal_sprung_mass, "kg", shape=())
+        check_range("roll_centre_height", self.roll_centre_height, "m", lower=-1.0, upper=3.0, shape=())
+        check_range(
+            "wheel_centre_height", self.wheel_centre_height, "m", lower=0.0, lower_inclusive=True, upper=2.0, shape=()
+        )
 
     def replace(self, **changes) -> RollPlane:
         return dataclasses.replace(self, **changes)

@@ -22,7 +22,9 @@ from helpers import BUMP, ROOT, edited
 from hpsjax.cli import main
 from hpsjax.config import ConfigError, load_config
 from hpsjax.config.errors import literal
+from hpsjax.design import Bound, LoadDistribution, load_statistics
 from hpsjax.gas import GasModel
+from hpsjax.road import HalfCosineBump, iso8608_profile
 from hpsjax.simulation import Excitation, simulate
 from hpsjax.strut import Strut
 from hpsjax.vehicle import QuarterCar
@@ -274,6 +276,140 @@ def test_summary_metrics_refuse_a_window_that_holds_no_sample(window):
     assert np.isfinite(float(summary_metrics(trajectory, 1e-3, window=(0.005, 0.015))["rms_roll_angle"]))
     with pytest.raises(ValueError, match=r"window = .*(allowed range|must be two times)"):
         summary_metrics(trajectory, 1e-3, window=window)
+
+
+def _steps(n: int = 10, tracks: int = 1) -> Excitation:
+    return Excitation(jnp.zeros((tracks, 2 * n + 1)), jnp.zeros((tracks, 2 * n + 1)), jnp.zeros(2 * n + 1))
+
+
+# (what is wrong, the call, the exception, a regular expression its message must match): each must be refused
+# before any tracing, naming the parameter (and its unit, range or expected shape)
+API_CASES = {
+    "three accumulator volumes": (
+        lambda: simulate(QuarterCar(), Strut(accumulator_volumes=[1e-4, 2e-4, 3e-4]), _steps(), 1e-3),
+        ValueError,
+        r"accumulator_volumes = \[0.0001, 0.0002, 0.0003\] m\^3 has shape \(3,\): expected a number or 2 numbers",
+    ),
+    "a 2 x 2 accumulator volume": (
+        lambda: simulate(QuarterCar(), Strut(accumulator_volumes=[[1e-4, 2e-4]] * 2), _steps(), 1e-3),
+        ValueError,
+        r"accumulator_volumes = .* has shape \(2, 2\)",
+    ),
+    "three bypass openings": (
+        lambda: simulate(QuarterCar(), Strut(bypass_valves_open=[0.5, 0.5, 0.5]), _steps(), 1e-3),
+        ValueError,
+        r"bypass_valves_open = .* has shape \(3,\)",
+    ),
+    "dt as an array": (
+        lambda: simulate(QuarterCar(), Strut(), _steps(), np.array([1e-3])),
+        ValueError,
+        r"dt = .* s has shape \(1,\): expected a single number",
+    ),
+    "dt as text": (
+        lambda: simulate(QuarterCar(), Strut(), _steps(), "1e-3"),
+        TypeError,
+        r"dt = '1e-3' is not a number",
+    ),
+    "piston area as text": (
+        lambda: simulate(QuarterCar(), Strut(piston_area="8e-4"), _steps(), 1e-3),
+        TypeError,
+        r"piston_area = '8e-4' is not a number: expected a value in \(0, inf\) m\^2",
+    ),
+    "piston area True": (
+        lambda: simulate(QuarterCar(), Strut(piston_area=True), _steps(), 1e-3),
+        TypeError,
+        r"piston_area = True is not a number",
+    ),
+    "sprung mass as text": (
+        lambda: simulate(QuarterCar(sprung_mass="600"), Strut(), _steps(), 1e-3),
+        TypeError,
+        r"sprung_mass = '600' is not a number: expected a value in \(0, inf\) kg",
+    ),
+    "gas model by name": (
+        lambda: simulate(QuarterCar(), Strut(gas="bwr"), _steps(), 1e-3),
+        TypeError,
+        r"gas = 'bwr' is not an hpsjax.gas.GasModel",
+    ),
+    "thermal time constant as text": (
+        lambda: GasModel(thermal_time_constant="6"),
+        TypeError,
+        r"thermal_time_constant = '6' is not a number",
+    ),
+    "levelling as text": (
+        lambda: simulate(QuarterCar(), Strut(levelling="no"), _steps(), 1e-3),
+        TypeError,
+        r"levelling = 'no' is not a boolean",
+    ),
+    "2.0 accumulators": (
+        lambda: simulate(QuarterCar(), Strut(accumulators=2.0), _steps(), 1e-3),
+        TypeError,
+        r"accumulators = 2.0 is not an integer",
+    ),
+    "no vehicle": (lambda: simulate(None, Strut(), _steps(), 1e-3), TypeError, r"vehicle = None is not a vehicle"),
+    "two road tracks for a quarter car": (
+        lambda: simulate(QuarterCar(), Strut(), _steps(tracks=2), 1e-3),
+        ValueError,
+        r"road_height has shape \(2, 21\): expected \(1, 2N \+ 1\)",
+    ),
+    "an even number of half-step samples": (
+        lambda: simulate(
+            QuarterCar(), Strut(), Excitation(jnp.zeros((1, 20)), jnp.zeros((1, 20)), jnp.zeros(20)), 1e-3
+        ),
+        ValueError,
+        r"road_height has shape \(1, 20\)",
+    ),
+    "a lateral acceleration of another length": (
+        lambda: simulate(
+            QuarterCar(), Strut(), Excitation(jnp.zeros((1, 21)), jnp.zeros((1, 21)), jnp.zeros(19)), 1e-3
+        ),
+        ValueError,
+        r"lateral_acceleration has shape \(19,\): expected \(21,\)",
+    ),
+    "an unknown output": (
+        lambda: simulate(QuarterCar(), Strut(), _steps(), 1e-3, outputs=("bogus",)),
+        ValueError,
+        r"outputs \['bogus'\] of a QuarterCar are not among its outputs: body_acceleration, ",
+    ),
+    "outputs as one string": (
+        lambda: simulate(QuarterCar(), Strut(), _steps(), 1e-3, outputs="compression"),
+        TypeError,
+        r"outputs = 'compression' must be a sequence of output names",
+    ),
+    "no road": (lambda: Excitation.from_road(None, 5.0, 1.0, 1e-3), TypeError, r"road = None is not a road profile"),
+    "a run larger than the machine": (
+        lambda: Excitation.from_road(HalfCosineBump(0.03, 1.0), 5.0, 1e12, 1e-3),
+        ValueError,
+        r"duration = 1e\+12 s at dt = 0.001 s \(1e\+15 steps\) needs .* GiB, more than this machine's",
+    ),
+    "a random road larger than the machine": (
+        lambda: iso8608_profile("C", 1e12, seed=0),
+        ValueError,
+        r"length = 1e\+12 m at spacing = 0.05 m needs .* GiB",
+    ),
+    "a negative seed": (lambda: iso8608_profile("C", 10.0, seed=-1), ValueError, r"seed = -1 is outside"),
+    "a seed of 1.5": (lambda: iso8608_profile("C", 10.0, seed=1.5), TypeError, r"seed = 1.5 is not an integer"),
+    "no seed": (lambda: iso8608_profile("C", 10.0, seed=None), TypeError, r"seed = None is not an integer"),
+    "a metric bound with lower above upper": (
+        lambda: Bound("max_compression", lower=0.2, upper=0.1),
+        ValueError,
+        r"lower = 0.2 m is not below upper = 0.1 m",
+    ),
+    "a negative number of loads": (
+        lambda: LoadDistribution(500.0, 700.0).sample(-3),
+        ValueError,
+        r"n = -3 loads is outside the allowed range",
+    ),
+    "statistics of no loads": (lambda: load_statistics(np.array([])), ValueError, r"no loads given"),
+}
+
+
+@pytest.mark.parametrize("case", list(API_CASES))
+def test_api_refuses_bad_input_naming_the_parameter(case):
+    call, error, message = API_CASES[case]
+    start = time.perf_counter()
+    with pytest.raises(error, match=message):
+        call()
+    assert time.perf_counter() - start < 2.0  # before compiling anything (the case's own simulation would take longer)
 
 
 # ----- signals --------------------------------------------------------------------------------------------------

@@ -59,10 +59,10 @@ def _table(raw: dict, section: str) -> dict:
 
 
 def _checked(section: str, check: Callable[[], Any]) -> Any:
-    """Run a library constructor or validator; its ValueError names the key, so prefix the section."""
+    """Run a library constructor or validator; its ValueError (TypeError) names the key, so prefix the section."""
     try:
         return check()
-    except ValueError as error:
+    except (ValueError, TypeError) as error:
         raise ConfigError(f"[{section}] {error}") from None
 
 

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_positive, check_range
+from hpsjax._checks import check_positive, check_range, check_seed
 from hpsjax._progress import Progress
 from hpsjax.design.optimiser import differentiable
 from hpsjax.design.study import Study, connected_gas_volume, strut_states
@@ -45,12 +45,17 @@ class LoadDistribution:
         check_positive("b", self.b, "(dimensionless)")
 
     def sample(self, n: int, seed: int = 0) -> np.ndarray:
+        if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n = {n!r} loads is outside the allowed range: an integer >= 1")
+        check_seed("seed", seed)
         rng = np.random.default_rng(seed)
         return self.empty + rng.beta(self.a, self.b, size=n) * (self.gross - self.empty)
 
 
 def load_statistics(values):
     """Robust statistics over loads: mean, p95 (linear interpolation; differentiable almost everywhere), max."""
+    if np.size(values) == 0:
+        raise ValueError("values: no loads given (an empty array): the statistics need at least one")
     return {"mean": jnp.mean(values), "p95": jnp.quantile(values, 0.95), "max": jnp.max(values)}
 
 

@@ -92,7 +92,13 @@ class Bound:
         for side in ("upper", "lower"):
             value = getattr(self, side)
             if value is not None:
-                check_positive(f"{side} bound on {self.metric}", value, METRIC_UNITS[self.metric])
+                check_positive(f"{side} bound on {self.metric}", value, METRIC_UNITS[self.metric], shape=())
+        if self.upper is not None and self.lower is not None and not float(self.lower) < float(self.upper):
+            unit = METRIC_UNITS[self.metric]
+            raise ValueError(
+                f"bound on {self.metric}: lower = {self.lower!r} {unit} is not below upper = {self.upper!r} {unit} "
+                "(no design could satisfy both)"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
