@@ -25,7 +25,7 @@ except PackageNotFoundError:  # a source tree on sys.path without an install
 from hpsjax import design, full_vehicle, gas, manoeuvre, metrics, plot, road, simulation, spring, strut, vehicle  # noqa: E402
 from hpsjax.full_vehicle import FullVehicle, defender_110  # noqa: E402
 from hpsjax.gas import GasModel  # noqa: E402
-from hpsjax.simulation import Excitation, simulate, summary_metrics  # noqa: E402
+from hpsjax.simulation import Excitation, SimulationWarning, simulate, summary_metrics  # noqa: E402
 from hpsjax.strut import Strut  # noqa: E402
 from hpsjax.vehicle import QuarterCar, RollPlane  # noqa: E402
 
@@ -35,6 +35,7 @@ __all__ = [
     "GasModel",
     "QuarterCar",
     "RollPlane",
+    "SimulationWarning",
     "Strut",
     "__version__",
     "defender_110",

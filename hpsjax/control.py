@@ -132,7 +132,7 @@ HOLD_MODES = ("continuous", "cumulative")
 #: CG 1.45 m behind the front axle of 2.794 m, cornering stiffness 90/110 kN/rad front/rear, 0.5 m tyre relaxation
 #: length) delays a_y behind the steer angle by 0.21, 0.20 and 0.18 s in phase at 0.2, 0.4 and 0.6 Hz (the lane
 #: change's band; 63 % step-response time 0.26 s); 1/(1 + 0.2 s) delays by 0.19 s at 0.4 Hz. An assumption, not a
-#: fitted Defender value (REFERENCE.md: the bicycle model; the vehicle data are not public).
+#: fitted Defender value (the linear bicycle model; the vehicle data are not public).
 LATERAL_RESPONSE_TIME_CONSTANT = 0.2  # s
 
 

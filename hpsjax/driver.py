@@ -57,7 +57,7 @@ class PreviewDriver:
         preview_time: T_p, s: the preview distance is about V T_p.
         gain: G (-), the loop gain on the pure-pursuit steer demand.
         steering_length: L_s, m: the driver's model of the road-wheel angle per path curvature (δ = L_s κ);
-            default the Defender 110's wheelbase, 2.794 m (REFERENCE.md).
+            default the Defender 110's wheelbase, 2.794 m (Land Rover's specification).
         steering_ratio: i_s (-): steering-wheel angle per road-wheel angle.
         max_steer: δ_max, rad: road-wheel steering lock.
         lag_time: τ, s: first-order lag between the demand and the road-wheel angle.

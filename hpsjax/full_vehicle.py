@@ -882,7 +882,7 @@ def defender_110() -> tuple[FullVehicle, Strut]:
     `hpsjax.vehicle.RollPlane()`, `hpsjax.design.defender_roll_plane()`) and the quarter car's (one corner:
     `hpsjax.vehicle.QuarterCar()`); docs/models/vehicles.md gives the source of each number:
 
-    - wheelbase 2.794 m and track 1.486 m front and rear (Land Rover's Defender 110 specifications, REFERENCE.md),
+    - wheelbase 2.794 m and track 1.486 m front and rear (Land Rover's Defender 110 specifications, docs/references.md),
       beam axles at both ends (radius arms and Panhard rod front, trailing links and A-frame rear), as modelled;
     - sprung mass 2,400 kg shared evenly by the axles, CG 0.85 m above the ground, roll centres 0.30 m, 80 kg
       unsprung per wheel, 235/85 R16 tyres of 275 kN/m (issue 11's review of a Defender 110; the gross vehicle mass,

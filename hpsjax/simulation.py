@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import warnings
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
@@ -614,6 +615,34 @@ class Trajectory(NamedTuple):
 _simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs", "checkpoint"))
 
 
+class SimulationWarning(UserWarning):
+    """A run of `simulate` reached a state that is not physical (a non-finite value, a gas volume <= 0)."""
+
+
+def first_fault(trajectory: Trajectory) -> tuple[int, str] | None:
+    """The first step at which a run is not physical, and what: a non-finite output (of those kept) or final
+    state, or a gas volume <= 0 (the charge used up: pressure and temperature are meaningless after it); `None`
+    for a sound run. Needs concrete arrays (a run outside `jit`). The step is N for the final state."""
+    events = []  # (step index, message)
+    steps = int(np.shape(trajectory.history["commands"])[-1])
+    for name, values in trajectory.history.items():
+        flat = np.asarray(values).reshape(-1, steps)
+        nonfinite = ~np.isfinite(flat).all(axis=0)
+        if nonfinite.any():
+            events.append((int(np.argmax(nonfinite)), f"non-finite {name}"))
+        if name == "gas_volume":
+            used_up = (flat <= 0.0).any(axis=0)
+            if used_up.any():
+                k = int(np.argmax(used_up))
+                events.append((k, f"a gas volume reached {float(flat[:, k].min()):.3g} m^3 <= 0"))
+    final = trajectory.final_state
+    if not all(np.isfinite(np.asarray(leaf)).all() for leaf in final):
+        events.append((steps, "non-finite final state"))
+    if (np.asarray(final.gas_volume) <= 0.0).any():
+        events.append((steps, f"a gas volume reached {float(np.min(final.gas_volume)):.3g} m^3 <= 0"))
+    return min(events, key=lambda event: event[0]) if events else None
+
+
 def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -801,7 +830,7 @@ def simulate(
                 f"of {tau:.3g} s, and RK4 is unstable beyond about 2.8 times that. Reduce dt, or raise "
                 f"valve3_coefficient or the damper/bypass coefficients"
             )
-    return _simulate_jit(
+    trajectory = _simulate_jit(
         vehicle,
         strut,
         excitation,
@@ -812,6 +841,18 @@ def simulate(
         None if outputs is None else tuple(outputs),
         checkpoint=checkpoint,
     )
+    if is_concrete(trajectory):  # run here, not traced into an outer jit, vmap or grad: its values can be read
+        fault = first_fault(trajectory)
+        if fault is not None:
+            step, what = fault
+            warnings.warn(
+                f"simulate: {what} at t = {step * float(dt):.4g} s (step {step} of {excitation.n_steps}): the "
+                "run is not physical from there on (a gas volume <= 0 is a charge used up: larger "
+                "accumulator_volumes, a milder input; values that grow from step to step: a smaller dt)",
+                SimulationWarning,
+                stacklevel=2,
+            )
+    return trajectory
 
 
 #: The unit of every `summary_metrics` key (SI): the one vocabulary of metric names in hpsjax (the design studies,
@@ -879,10 +920,12 @@ __all__ = [
     "Excitation",
     "Measurements",
     "Setup",
+    "SimulationWarning",
     "Trajectory",
     "VehicleState",
     "derivatives",
     "equalisation_time_constant",
+    "first_fault",
     "initial_state",
     "make_setup",
     "mechanical_energy",

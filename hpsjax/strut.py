@@ -71,7 +71,7 @@ class Strut:
     (A = 8.0425e-4 m^2) gives 7.42 MPa static; accumulator 1 (0.15 L) alone reaches 26.5 MPa at the bump stop on
     the real-gas isentrope (CoolProp), 36 MPa at 760 kg; both (0.40 L) reach 10.6 MPa. Adiabatic static rates
     (real gas): 49.5 kN/m with valve 3 closed, 18.6 kN/m open (1.45 and 0.89 Hz on 600 kg). The 4S4's own bore,
-    volumes and stroke are not published (REFERENCE.md); docs/models/vehicles.md has the derivation.
+    volumes and stroke are not published; docs/models/vehicles.md has the derivation.
 
     Attributes:
         piston_area: A, m^2.

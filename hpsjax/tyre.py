@@ -291,7 +291,7 @@ def default_tyre() -> MagicFormulaTyre:
     Sources and assumptions:
 
     - FNOMIN = 7000 N: about a quarter of the Defender 110's gross vehicle mass (3050 kg x g / 4 = 7.48 kN;
-      `/work/shared/REFERENCE.md`), rounded down (assumption).
+      Land Rover's specification, docs/references.md), rounded down (assumption).
     - Shape: PCY1 = 1.3223, PDY1 = 1.0141, PDY2 = −0.12274, PEY1 = −0.63772, PEY2 = −0.050782, PKY2 = 1.7999,
       PTY1 = 1.9, PTY2 = 2.25: Project Chrono's PAC2002 file for the UAZ 452 bus's 225/75 R16 off-road tyre
       (`data/vehicle/uaz/tire/UAZBUS_Pac02Tire.tir`, BSD-3; Chrono scales its passenger-car template to that

@@ -412,6 +412,22 @@ def test_api_refuses_bad_input_naming_the_parameter(case):
     assert time.perf_counter() - start < 2.0  # before compiling anything (the case's own simulation would take longer)
 
 
+def test_simulate_warns_when_a_run_uses_up_its_gas_charge():
+    # a 2 m bump at 20 m/s drives the piston through the gas volume: the returned trajectory is kept (to look at),
+    # with a SimulationWarning naming what, when and what to change; a sound run gives none
+    import warnings
+
+    from hpsjax import SimulationWarning
+
+    excitation = Excitation.from_road(HalfCosineBump(2.0, 0.5, start=0.5), 20.0, 0.4, 1e-3)
+    with pytest.warns(SimulationWarning, match=r"simulate: a gas volume reached -?[0-9.e+-]+ m\^3 <= 0 at t = 0\.0"):
+        trajectory = simulate(QuarterCar(), Strut(), excitation, 1e-3)
+    assert float(np.min(trajectory.history["gas_volume"])) <= 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SimulationWarning)
+        simulate(QuarterCar(), Strut(), Excitation.from_road(HalfCosineBump(0.03, 1.0), 5.0, 0.4, 1e-3), 1e-3)
+
+
 # ----- signals --------------------------------------------------------------------------------------------------
 
 # A child that runs the real command; `hook` marks the phase at which the parent sends its signal.

@@ -12,7 +12,7 @@ from hpsjax.driver import PreviewDriver, init_state, state_rate, steering_angle,
 from hpsjax.manoeuvre import CircularPath, Path, double_lane_change_course
 from hpsjax.tyre import default_tyre
 
-# A Defender-110-like single-track model: total mass, yaw inertia, CG to the axles (REFERENCE.md wheelbase).
+# A Defender-110-like single-track model: total mass, yaw inertia, CG to the axles (the Defender 110's wheelbase).
 MASS, YAW_INERTIA, A, B = 2900.0, 5700.0, 1.397, 1.397
 GRAVITY = 9.81
 TYRE = default_tyre()

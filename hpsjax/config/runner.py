@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -23,33 +24,15 @@ from hpsjax.config.errors import ConfigError, SimulationError, cut
 from hpsjax.config.load import Run, load_config
 from hpsjax import full_vehicle
 from hpsjax.full_vehicle import FullVehicle
-from hpsjax.simulation import METRIC_UNITS, Trajectory, simulate, summary_metrics
+from hpsjax.simulation import METRIC_UNITS, SimulationWarning, Trajectory, first_fault, simulate, summary_metrics
 
 
 def check_trajectory(trajectory: Trajectory, dt: float) -> None:
-    """Raise `SimulationError` at the first step with a non-finite output or a gas volume <= 0."""
-    events = []  # (step index, message)
-    for name, values in trajectory.history.items():
-        array = np.asarray(values)
-        steps = array.shape[-1]
-        flat = array.reshape(-1, steps)
-        nonfinite = ~np.isfinite(flat).all(axis=0)
-        if nonfinite.any():
-            events.append((int(np.argmax(nonfinite)), f"non-finite {name}"))
-        if name == "gas_volume":
-            used_up = (flat <= 0.0).any(axis=0)
-            if used_up.any():
-                k = int(np.argmax(used_up))
-                events.append((k, f"a gas volume reached {float(flat[:, k].min()):.3g} m^3 <= 0"))
-    final = trajectory.final_state
-    steps = int(np.asarray(trajectory.history["compression"]).shape[-1])
-    if not all(np.isfinite(np.asarray(leaf)).all() for leaf in final):
-        events.append((steps, "non-finite final state"))
-    if (np.asarray(final.gas_volume) <= 0.0).any():
-        events.append((steps, "a gas volume reached <= 0"))
-    if not events:
+    """Raise `SimulationError` at the first step with a non-finite output or a gas volume <= 0 (`first_fault`)."""
+    fault = first_fault(trajectory)
+    if fault is None:
         return
-    index, what = min(events, key=lambda event: event[0])
+    index, what = fault
     if _diverged(trajectory, index):
         advice = (
             f"numerical divergence: the response oscillates from one time step to the next before it "
@@ -137,7 +120,9 @@ def run_warnings(spec: Run, metrics: dict[str, float], trajectory: Trajectory) -
 def run(spec: Run) -> tuple[Trajectory, dict[str, float]]:
     """Simulate a resolved configuration and return the trajectory and its metrics as plain floats."""
     try:
-        trajectory = simulate(spec.vehicle, spec.strut, spec.excitation, spec.dt)
+        with warnings.catch_warnings():  # a fault is this module's SimulationError (one line), not a warning too
+            warnings.simplefilter("ignore", SimulationWarning)
+            trajectory = simulate(spec.vehicle, spec.strut, spec.excitation, spec.dt)
     except ValueError as error:  # the simulator's own checks (time step against the fast modes, ...)
         text = str(error)
         raise ConfigError(f"[solver] {text}" if text.startswith("dt =") else f"simulate: {text}") from None

@@ -46,11 +46,11 @@ def defender_roll_plane() -> RollPlane:
     """Roll-plane model of one axle of a Land Rover Defender 110-class vehicle (the `RollPlane` defaults).
 
     Sprung mass 1200 kg per axle (2,400 kg sprung, shared evenly by the axles), roll inertia 545 kg m^2 about the
-    sprung CG (a uniform box 1.79 m wide and 1.5 m high: m (w^2 + h^2)/12), track 1.486 m (REFERENCE.md), CG
+    sprung CG (a uniform box 1.79 m wide and 1.5 m high: m (w^2 + h^2)/12), track 1.486 m (the specification), CG
     0.85 m above the ground with the roll centre 0.30 m above the ground (0.55 m of the CG's height above the
     roll axis, so the moment through the struts is that of the earlier preset), struts at the track (motion ratio
     1), 80 kg unsprung mass per wheel, 235/85 R16 tyres of 275 kN/m with the wheel centre 0.38 m above the
-    ground. The 4S4 vehicle's own data are not public (REFERENCE.md); docs/models/vehicles.md gives the source of
+    ground. The 4S4 vehicle's own data are not public; docs/models/vehicles.md gives the source of
     each number.
     """
     return RollPlane(
