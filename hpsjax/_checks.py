@@ -35,7 +35,8 @@ def _range_text(lower, upper, lower_inclusive: bool, upper_inclusive: bool) -> s
     return f"{left}{lo}, {hi}{right}"
 
 
-def _short(value: Any) -> str:
+def short_repr(value: Any) -> str:
+    """`repr(value)`, cut to 60 characters for a one-line message."""
     text = repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
@@ -43,7 +44,7 @@ def _short(value: Any) -> str:
 def _numbers(name: str, value: Any, unit: str, allowed: str) -> np.ndarray:
     """`value` as a float array, or `TypeError` naming the parameter: text, `None`, booleans (True is not 1 m^2)
     and anything else that is not a real number or an array of them."""
-    refused = TypeError(f"{name} = {_short(value)} is not a number: expected a value in {allowed} {unit}")
+    refused = TypeError(f"{name} = {short_repr(value)} is not a number: expected a value in {allowed} {unit}")
     if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
         raise refused
     try:
@@ -54,7 +55,8 @@ def _numbers(name: str, value: Any, unit: str, allowed: str) -> np.ndarray:
         try:
             raw = np.asarray(value, dtype=float)
         except OverflowError:
-            raise ValueError(f"{name} = {_short(value)} {unit} is outside the allowed range {allowed} {unit}") from None
+            outside = f"{name} = {short_repr(value)} {unit} is outside the allowed range {allowed} {unit}"
+            raise ValueError(outside) from None
         except (TypeError, ValueError):
             raise refused from None
     if raw.dtype.kind not in "iuf":
@@ -90,7 +92,7 @@ def check_range(
             fits = False
         if not fits:
             expected = "a single number" if shape == () else f"a number or {shape[0]} numbers"
-            raise ValueError(f"{name} = {_short(value)} {unit} has shape {array.shape}: expected {expected}")
+            raise ValueError(f"{name} = {short_repr(value)} {unit} has shape {array.shape}: expected {expected}")
     bad = ~np.isfinite(array)
     if lower is not None:
         bad |= (array < lower) if lower_inclusive else (array <= lower)
@@ -142,7 +144,7 @@ def check_seed(name: str, seed: Any) -> None:
     """Raise unless `seed` is an integer >= 0 (`numpy.random.default_rng`'s seed): the same seed gives the same
     random input, so `None` (fresh entropy) and booleans are refused."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"{name} = {_short(seed)} is not an integer: expected an integer >= 0")
+        raise TypeError(f"{name} = {short_repr(seed)} is not an integer: expected an integer >= 0")
     if seed < 0:
         raise ValueError(f"{name} = {seed} is outside the allowed range [0, inf)")
 
@@ -174,4 +176,5 @@ __all__ = [
     "check_window",
     "is_concrete",
     "machine_memory",
+    "short_repr",
 ]

@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax import full_vehicle, metrics
-from hpsjax._checks import check_allocation, check_positive, check_range, check_window, is_concrete
+from hpsjax._checks import check_allocation, check_positive, check_range, check_window, is_concrete, short_repr
 from hpsjax._fusion import computed_once
 from hpsjax.full_vehicle import FullExcitation, FullSetup, FullVehicle
 from hpsjax.gas import polytropic_spring_rate
@@ -120,7 +120,7 @@ class Excitation(NamedTuple):
             raise ValueError(f"road: {len(roads)} wheel track(s) given, the vehicle has {tracks}")
         for r in roads:
             if not callable(getattr(r, "height", None)):
-                raise TypeError(f"road = {_short(r)} is not a road profile: expected one of hpsjax.road's")
+                raise TypeError(f"road = {short_repr(r)} is not a road profile: expected one of hpsjax.road's")
         samples = [sample_road(r, speed, dt, n) for r in roads]
         height = jnp.stack([jnp.asarray(z) for z, _ in samples])
         rate = jnp.stack([jnp.asarray(zr) for _, zr in samples])
@@ -643,11 +643,6 @@ def first_fault(trajectory: Trajectory) -> tuple[int, str] | None:
     return min(events, key=lambda event: event[0]) if events else None
 
 
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _check_excitation_shapes(excitation: Excitation | FullExcitation, tracks: int) -> None:
     """The excitation's arrays as `simulate` reads them: road height and rate (tracks, 2N + 1), the third input
     (2N + 1,), N >= 1 (shapes are known even for traced arrays, so this runs inside `jit` too)."""
@@ -688,7 +683,7 @@ def output_names(vehicle_type: type) -> frozenset[str]:
 
 def _check_outputs(outputs: Any, vehicle_type: type) -> None:
     if isinstance(outputs, str) or not all(isinstance(name, str) for name in outputs):
-        raise TypeError(f"outputs = {_short(outputs)} must be a sequence of output names, e.g. ('compression',)")
+        raise TypeError(f"outputs = {short_repr(outputs)} must be a sequence of output names, e.g. ('compression',)")
     known = output_names(vehicle_type)
     unknown = [name for name in outputs if name not in known]
     if unknown:
@@ -784,10 +779,10 @@ def simulate(
     """
     if not isinstance(vehicle, (QuarterCar, RollPlane, FullVehicle)):
         raise TypeError(
-            f"vehicle = {_short(vehicle)} is not a vehicle: expected an hpsjax QuarterCar, RollPlane or FullVehicle"
+            f"vehicle = {short_repr(vehicle)} is not a vehicle: expected an hpsjax QuarterCar, RollPlane or FullVehicle"
         )
     if not isinstance(strut, Strut):
-        raise TypeError(f"strut = {_short(strut)} is not an hpsjax.Strut")
+        raise TypeError(f"strut = {short_repr(strut)} is not an hpsjax.Strut")
     full = isinstance(vehicle, FullVehicle)
     if not isinstance(excitation, FullExcitation if full else Excitation):
         raise TypeError(
@@ -929,6 +924,7 @@ __all__ = [
     "initial_state",
     "make_setup",
     "mechanical_energy",
+    "output_names",
     "passive_controller",
     "simulate",
     "summary_metrics",
