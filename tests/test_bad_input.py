@@ -444,7 +444,7 @@ if phase == "run":
     config.run = run
 else:  # a figure that takes long to write: the signal arrives while its temporary file exists (no run needed)
     config.run = lambda spec: (None, {"max_compression": 0.0})
-    runner.envelope_warnings = lambda metrics, trajectory: []
+    runner.run_warnings = lambda spec, metrics, trajectory: []
     def write_plot(spec, trajectory, path):
         Path(path).write_bytes(b"partial")
         marker.write_text("writing")
