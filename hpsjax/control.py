@@ -108,7 +108,7 @@ import numpy as np
 import optax
 
 from hpsjax import metrics
-from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
+from hpsjax._checks import check_choice, check_positive, check_range, check_seed, check_unit_interval, is_concrete
 from hpsjax.gas import GasModel
 from hpsjax.manoeuvre import DoubleLaneChange, double_lane_change, sample_lateral_acceleration
 from hpsjax.road import two_track_iso8608, sample_road
@@ -388,6 +388,16 @@ class ControllerParameters:
         check_range(
             "fixed_handling_fraction", self.fixed_handling_fraction, "(-)", lower=0.0, upper=1.0, lower_inclusive=True
         )
+        for name in ("ride", "handling"):  # valve commands: (bypass 1, bypass 2, valve 3), each a fraction open
+            check_unit_interval(f"settings.{name}", getattr(self.settings, name), shape=(3,))
+        if is_concrete((self.switching.upper_threshold, self.switching.lower_threshold)) and not (
+            float(self.switching.lower_threshold) <= float(self.switching.upper_threshold)
+        ):
+            raise ValueError(
+                f"switching.lower_threshold = {self.switching.lower_threshold!r} m/s^2 is above "
+                f"switching.upper_threshold = {self.switching.upper_threshold!r} m/s^2: the rule switches to handling "
+                "above the upper threshold and back to ride below the lower one"
+            )
 
 
 class ControllerState(NamedTuple):
@@ -458,7 +468,8 @@ def _full_vehicle_strut_positions(vehicle):
 
 def parameters(vehicle: QuarterCar | RollPlane, time_step: float, *, seed: int = 0, **changes) -> ControllerParameters:
     """`ControllerParameters` for `vehicle` at step `time_step` (s), noise from `seed`, other fields by keyword."""
-    check_positive("time_step", time_step, "s")
+    check_positive("time_step", time_step, "s", shape=())
+    check_seed("seed", seed)
     p = ControllerParameters(
         time_step=float(time_step),
         strut_lateral_positions=lateral_positions(vehicle),

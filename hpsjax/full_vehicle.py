@@ -69,7 +69,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_allocation, check_positive, check_range, is_concrete
+from hpsjax._checks import check_allocation, check_positive, check_range, is_concrete, short_repr
 from hpsjax.strut import Charge, Strut, charge, cylinder_pressure, end_stop_energy, end_stop_force
 from hpsjax.tyre import MagicFormulaTyre, default_tyre, slip_angle_rate
 from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
@@ -776,6 +776,19 @@ def road_excitation(
         height, rate = sample_wheel_paths(left, right, speed, dt, n_steps, vehicle.wheelbase)
         speed = jnp.asarray(speed, dtype=float)
     steer = jnp.zeros_like(time) if steering is None else jnp.asarray(steering(time), dtype=float)
+    if driver is not None:
+        if not callable(getattr(driver, "validate", None)):
+            raise TypeError(f"driver = {short_repr(driver)} is not a driver: expected an hpsjax.driver.PreviewDriver")
+        driver.validate()  # a zero or negative lag, gain or preview would steer the vehicle with NaN
+        if not callable(getattr(path, "lateral_error", None)):
+            raise TypeError(
+                f"path = {short_repr(path)} is not a path: a driver needs the path it follows (an "
+                "hpsjax.manoeuvre.Path, e.g. double_lane_change_course().path)"
+            )
+    if start is not None:
+        check_range("start", start, "m, m, rad", shape=(3,))
+        if np.shape(start) != (3,):
+            raise ValueError(f"start = {short_repr(start)} has shape {np.shape(start)}: expected (X, Y, yaw)")
     return FullExcitation(
         height,
         rate,

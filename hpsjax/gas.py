@@ -860,6 +860,10 @@ def polytropic_spring_rate(exponent, pressure, volume, piston_area):
         volume: gas volume V, m^3.
         piston_area: piston area A, m^2.
     """
+    check_range("exponent", exponent, "(-)", lower=0.0, upper=10.0)
+    check_positive("pressure", pressure, "Pa")
+    check_positive("volume", volume, "m^3")
+    check_positive("piston_area", piston_area, "m^2")
     return exponent * pressure * piston_area**2 / volume
 
 

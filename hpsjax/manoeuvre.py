@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
+from hpsjax._checks import check_allocation, check_choice, check_positive, check_range, is_concrete
 from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
 
 #: g for quoting accelerations in g, m/s^2: the one value of g in hpsjax (`hpsjax.vehicle.GRAVITY`, 9.81 m/s^2, the
@@ -267,7 +267,7 @@ def double_lane_change(
         0.645
     """
     speed = DEFAULT_DLC_SPEED if speed is None else speed
-    check_positive("speed", speed, "m/s")
+    check_range("speed", speed, "m/s", lower=0.0, upper=100.0)  # 360 km/h: beyond it no tyre holds the lane change
     check_range("vehicle_width", vehicle_width, "m", lower=0.0, upper=3.0)
     check_positive("lateral_offset", lateral_offset, "m")
     check_range("start_time", start_time, "s", lower=0.0, lower_inclusive=True)
@@ -275,7 +275,7 @@ def double_lane_change(
     if response_frequency is not None:
         check_positive("response_frequency", response_frequency, "Hz")
     check_positive("response_damping", response_damping, "(-)")
-    check_range("station_step", station_step, "m", lower=0.0, upper=1.0)
+    check_range("station_step", station_step, "m", lower=1e-4, upper=1.0, lower_inclusive=True)
 
     shell = DoubleLaneChange(
         np.zeros(2), np.zeros(2), np.zeros(2), float(speed), float(vehicle_width),
@@ -601,6 +601,7 @@ def step_steer(
     check_positive("rise_time", rise_time, "s")
     check_range("duration", duration, "s", lower=start_time + rise_time)
     check_range("time_step", time_step, "s", lower=0.0, upper=0.1)
+    check_allocation(f"a steering table of duration = {duration:g} s", 16.0 * duration / time_step, "shorten it")
     t = np.arange(0.0, duration + 0.5 * time_step, time_step)
     xi = np.clip((t - start_time) / rise_time, 0.0, 1.0)
     angle = amplitude * np.asarray(_quintic(jnp.asarray(xi))[0])
@@ -634,6 +635,7 @@ def sine_steer(
     duration = end + 3.0 if duration is None else duration
     check_range("duration", duration, "s", lower=0.0)
     check_range("time_step", time_step, "s", lower=0.0, upper=0.1 / frequency)
+    check_allocation(f"a steering table of duration = {duration:g} s", 16.0 * duration / time_step, "shorten it")
     t = np.arange(0.0, duration + 0.5 * time_step, time_step)
     active = (t >= start_time) & (t <= end)
     angle = np.where(active, amplitude * np.sin(2.0 * math.pi * frequency * (t - start_time)), 0.0)
@@ -750,7 +752,8 @@ def _cone_line(entry: float, exit_: float, y: float, spacing: float) -> list[tup
 
 
 def _make_course(name: str, gates, path: Path, vehicle_width: float, cone_spacing: float) -> Course:
-    check_positive("cone_spacing", cone_spacing, "m")
+    # cones at least 0.1 m apart (a cone's base is about 0.3 m wide): closer, a course would hold millions of them
+    check_range("cone_spacing", cone_spacing, "m", lower=0.1, upper=1000.0, lower_inclusive=True)
     cones = []
     for gate in gates:
         cones += _cone_line(gate.entry, gate.exit, gate.right_boundary, cone_spacing)

@@ -44,6 +44,15 @@ def _as_float(x: jax.typing.ArrayLike) -> jax.Array:
     return x
 
 
+def _as_signal(name: str, x: jax.typing.ArrayLike) -> jax.Array:
+    """`x` as a float array of shape (..., N), N >= 1 samples on the last axis (a shape is known even when traced,
+    so this is checked inside `jit` too): an empty or scalar signal has no RMS or peak."""
+    x = _as_float(x)
+    if x.ndim == 0 or x.shape[-1] == 0:
+        raise ValueError(f"{name} has shape {x.shape}: expected (..., N), N >= 1 samples on the last axis")
+    return x
+
+
 def _safe_root(value: jax.Array, exponent: float) -> jax.Array:
     """`value ** exponent` for `value >= 0`, with a zero (not NaN) gradient at `value == 0`.
 
@@ -150,8 +159,8 @@ def wk_weighted(
     Returns:
         Weighted acceleration a_w, m/s^2, shape `(..., N)`.
     """
-    check_positive("dt", dt, "s")
-    a = _as_float(acceleration)
+    check_positive("dt", dt, "s", shape=())
+    a = _as_signal("acceleration", acceleration)
     n_samples = a.shape[-1]
     length = _fft_length(n_samples) if fft_length is None else int(fft_length)
     if length < 2 * n_samples:
@@ -203,8 +212,8 @@ def wk_weighted_iir(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike
     Returns:
         Weighted acceleration a_w, m/s^2, shape `(..., N)`.
     """
-    check_positive("dt", dt, "s")
-    a = _as_float(acceleration)
+    check_positive("dt", dt, "s", shape=())
+    a = _as_signal("acceleration", acceleration)
     step = jnp.asarray(dt, dtype=a.dtype)
     coefficients = [_bilinear_biquad(n, d, w, step) for n, d, w in _analog_sections()]
     b = jnp.stack([c[0] for c in coefficients])  # (4, 3)
@@ -244,7 +253,7 @@ def rms(x: jax.typing.ArrayLike) -> jax.Array:
         >>> float(rms(jnp.array([3.0, -3.0, 3.0, -3.0])))
         3.0
     """
-    x = _as_float(x)
+    x = _as_signal("x", x)
     return _safe_root(jnp.mean(x**2, axis=-1), 0.5)
 
 
@@ -268,8 +277,8 @@ def wk_weighted_rms(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike
     weighting), so each tangent costs a dot product instead of an FFT pair (equal to autodiff of the
     plain composition to rounding: tests/test_metrics.py).
     """
-    check_positive("dt", dt, "s")
-    return _wk_weighted_rms(_as_float(acceleration), dt)
+    check_positive("dt", dt, "s", shape=())
+    return _wk_weighted_rms(_as_signal("acceleration", acceleration), dt)
 
 
 @jax.custom_jvp
@@ -311,8 +320,8 @@ def vdv(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike, weighted: 
     Returns:
         VDV, m/s^1.75, shape `(...)`.
     """
-    check_positive("dt", dt, "s")
-    a = wk_weighted(acceleration, dt) if weighted else _as_float(acceleration)
+    check_positive("dt", dt, "s", shape=())
+    a = wk_weighted(acceleration, dt) if weighted else _as_signal("acceleration", acceleration)
     return _safe_root(jnp.sum(a**4, axis=-1) * dt, 0.25)
 
 
@@ -325,7 +334,7 @@ def peak(x: jax.typing.ArrayLike) -> jax.Array:
     Returns:
         Peak in the unit of `x`, shape `(...)`.
     """
-    return jnp.max(jnp.abs(_as_float(x)), axis=-1)
+    return jnp.max(jnp.abs(_as_signal("x", x)), axis=-1)
 
 
 def crest_factor(x: jax.typing.ArrayLike) -> jax.Array:
@@ -343,9 +352,9 @@ def crest_factor(x: jax.typing.ArrayLike) -> jax.Array:
         Dimensionless crest factor, shape `(...)`.
     """
     x_rms = rms(x)
-    nonzero = x_rms > 0
-    safe_rms = jnp.where(nonzero, x_rms, jnp.ones_like(x_rms))
-    return jnp.where(nonzero, peak(x) / safe_rms, jnp.zeros_like(x_rms))
+    zero = x_rms == 0  # only an all-zero signal: a NaN signal keeps its NaN
+    safe_rms = jnp.where(zero, jnp.ones_like(x_rms), x_rms)
+    return jnp.where(zero, jnp.zeros_like(x_rms), peak(x) / safe_rms)
 
 
 def tyre_load_metrics(
@@ -371,7 +380,7 @@ def tyre_load_metrics(
         (-), each of shape `(...)`.
     """
     check_positive("static_tyre_force", static_tyre_force, "N")
-    force = _as_float(tyre_force)
+    force = _as_signal("tyre_force", tyre_force)
     static = jnp.asarray(static_tyre_force, dtype=force.dtype)
     dynamic_rms = rms(force - static[..., None])
     return {
@@ -396,7 +405,7 @@ def travel_metrics(compression: jax.typing.ArrayLike) -> dict[str, jax.Array]:
         Dict with `max_compression` (m), `max_extension` (m) and `rms_travel` (m), each of shape
         `(...)`.
     """
-    c = _as_float(compression)
+    c = _as_signal("compression", compression)
     return {
         "max_compression": jnp.max(c, axis=-1),
         "max_extension": jnp.max(-c, axis=-1),

@@ -36,6 +36,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from hpsjax._checks import short_repr
+
 BATCH_AXIS = "batch"
 
 _DEVICE_FLAG = "--xla_force_host_platform_device_count"
@@ -132,6 +134,18 @@ def _check_chunk(chunk: int | None) -> None:
         raise ValueError(f"chunk = {chunk!r} (elements) is outside the allowed range: None or an integer in [1, inf)")
 
 
+def _leading_sizes(batched) -> set[int]:
+    """The leading sizes of the mapped arguments' leaves; `ValueError` for a leaf without an axis to map over."""
+    leaves = jax.tree_util.tree_leaves(batched)
+    scalar = next((leaf for leaf in leaves if np.ndim(leaf) == 0), None)
+    if scalar is not None:
+        raise ValueError(
+            f"a mapped argument is a scalar ({short_repr(scalar)}): a batch has a leading axis of B elements "
+            "(pass in_axes=None for an argument shared by the batch)"
+        )
+    return {np.shape(leaf)[0] for leaf in leaves}
+
+
 def _argument_axes(in_axes, n_args: int) -> tuple:
     axes = (in_axes,) * n_args if in_axes in (0, None) else tuple(in_axes)
     if len(axes) != n_args or any(a not in (0, None) for a in axes):
@@ -165,7 +179,7 @@ def vmap_in_chunks(fn: Callable, in_axes: int | None | Sequence[int | None] = 0,
     def run(*args):
         axes = _argument_axes(in_axes, len(args))
         batched = tuple(x for a, x in zip(axes, args) if a == 0)
-        sizes = {np.shape(leaf)[0] for leaf in jax.tree_util.tree_leaves(batched)}
+        sizes = _leading_sizes(batched)
         if len(sizes) > 1:
             raise ValueError(f"batched arguments' leading sizes = {sorted(sizes)} (elements) differ: must be equal")
         if not sizes or max(sizes) <= chunk:
@@ -213,7 +227,7 @@ def batch_map(
 
     def run(*args):
         axes = _argument_axes(in_axes, len(args))
-        size = {np.shape(leaf)[0] for a, x in zip(axes, args) if a == 0 for leaf in jax.tree_util.tree_leaves(x)}
+        size = _leading_sizes(tuple(x for a, x in zip(axes, args) if a == 0))
         if any(n % mesh.size for n in size):
             raise ValueError(
                 f"batch size = {sorted(size)} is not a multiple of the mesh's {mesh.size} devices "
@@ -273,12 +287,16 @@ def chunked_vmap(fn: Callable, chunk: int, *, progress: Callable[[int], None] | 
         chunk: the chunk size (>= 1).
         progress: called with the number of elements done after each chunk (e.g. a progress bar's `update`).
     """
-    if chunk < 1:
-        raise ValueError(f"chunk = {chunk} is outside the allowed range [1, inf)")
+    if chunk is None:
+        raise ValueError("chunk = None: chunked_vmap needs an integer chunk size in [1, inf)")
+    _check_chunk(chunk)
     batched = jax.jit(jax.vmap(fn))
 
     def run(*args):
-        n = jax.tree_util.tree_leaves(args)[0].shape[0]
+        sizes = _leading_sizes(args)
+        if len(sizes) != 1 or min(sizes) < 1:
+            raise ValueError(f"the arguments' leading sizes = {sorted(sizes)} (elements): must be one size >= 1")
+        n = sizes.pop()
         parts = []
         for start in range(0, n, chunk):
             size = min(chunk, n - start)

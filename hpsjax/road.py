@@ -605,9 +605,10 @@ def enveloped(profile: SampledProfile, contact_length: float = 0.2) -> SampledPr
         profile: a uniformly sampled profile.
         contact_length: L, m (passenger-car and light-truck tyres: about 0.15-0.25 m).
     """
-    check_positive("contact_length", contact_length, "m")
     distance = np.asarray(profile.grid_distance)
     height = np.asarray(profile.grid_height)
+    # a contact patch at most as long as the profile (longer, the average would be of the padding)
+    check_range("contact_length", contact_length, "m", lower=0.0, upper=float(distance[-1] - distance[0]), shape=())
     spacing = np.diff(distance)
     if not np.allclose(spacing, spacing[0], rtol=1e-6):
         raise ValueError("enveloped() needs a uniformly sampled profile")

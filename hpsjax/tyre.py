@@ -516,6 +516,14 @@ def read_tir(path: str | os.PathLike, *, relaxation_length: float | None = None)
         return _number(file, entries, key, default)
 
     scale = {key: number(key, 1.0) for key in _SCALING}
+    # the scaling factors of the load, friction, shape, stiffness and relaxation length must be positive (a zero
+    # would be reported later as the coefficient it multiplies); the shifts' and curvature's may be 0
+    for key in ("LFZO", "LCY", "LMUY", "LKY", "LSGAL"):
+        if not scale[key] > 0.0:
+            raise ValueError(
+                f"{file}, line {entries[key].line}, key {key}: value {scale[key]!r} is outside the allowed range "
+                "(0, inf)"
+            )
     coefficients = {key: number(key) for key in _REQUIRED_LATERAL}
     coefficients.update({key: number(key, 0.0) for key in _OPTIONAL_LATERAL})
     nominal = number("FNOMIN") * force

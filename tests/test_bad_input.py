@@ -22,12 +22,15 @@ from helpers import BUMP, ROOT, edited
 from hpsjax.cli import main
 from hpsjax.config import ConfigError, load_config
 from hpsjax.config.errors import literal
-from hpsjax.design import Bound, LoadDistribution, load_statistics
+from hpsjax import control, full_vehicle, gas, manoeuvre, metrics, parallel
+from hpsjax import road as road_module
+from hpsjax.design import Bound, LoadDistribution, load_statistics, optimise, ride_study
+from hpsjax.driver import PreviewDriver
 from hpsjax.gas import GasModel
 from hpsjax.road import HalfCosineBump, iso8608_profile
 from hpsjax.simulation import Excitation, simulate
 from hpsjax.strut import Strut
-from hpsjax.vehicle import QuarterCar
+from hpsjax.vehicle import QuarterCar, RollPlane
 
 MAX_MESSAGE = 400  # characters: "one short line"
 
@@ -282,6 +285,8 @@ def _steps(n: int = 10, tracks: int = 1) -> Excitation:
     return Excitation(jnp.zeros((tracks, 2 * n + 1)), jnp.zeros((tracks, 2 * n + 1)), jnp.zeros(2 * n + 1))
 
 
+LANE_CHANGE_PATH = manoeuvre.double_lane_change_course().path
+
 # (what is wrong, the call, the exception, a regular expression its message must match): each must be refused
 # before any tracing, naming the parameter (and its unit, range or expected shape)
 API_CASES = {
@@ -400,6 +405,102 @@ API_CASES = {
         r"n = -3 loads is outside the allowed range",
     ),
     "statistics of no loads": (lambda: load_statistics(np.array([])), ValueError, r"no loads given"),
+    # manoeuvres and roads whose tables would not fit in memory, or never finish
+    "cones 0.1 mm apart": (
+        lambda: manoeuvre.double_lane_change_course(cone_spacing=1e-4),
+        ValueError,
+        r"cone_spacing = 0.0001 m is outside the allowed range \[0.1, 1000\] m",
+    ),
+    "a lane-change table at 1e-12 m": (
+        lambda: manoeuvre.double_lane_change(station_step=1e-12),
+        ValueError,
+        r"station_step = 1e-12 m is outside the allowed range \[0.0001, 1\] m",
+    ),
+    "a lane change at 1e6 m/s": (
+        lambda: manoeuvre.double_lane_change(1e6),
+        ValueError,
+        r"speed = 1000000.0 m/s is outside the allowed range \(0, 100\] m/s",
+    ),
+    "a step steer of 1e8 s": (
+        lambda: manoeuvre.step_steer(0.1, duration=1e8),
+        ValueError,
+        r"a steering table of duration = 1e\+08 s needs .* GiB",
+    ),
+    "a contact patch longer than the road": (
+        lambda: road_module.enveloped(road_module.SampledProfile([0.0, 1.0, 2.0], [0.0, 1.0, 0.0]), 1e9),
+        ValueError,
+        r"contact_length = 1000000000.0 m is outside the allowed range \(0, 2\] m",
+    ),
+    # the full vehicle's driver and start
+    "a driver with a negative lag": (
+        lambda: full_vehicle.road_excitation(
+            full_vehicle.FullVehicle(), 1e-3, 10, 10.0, driver=PreviewDriver(lag_time=-1e-3), path=LANE_CHANGE_PATH
+        ),
+        ValueError,
+        r"lag_time = -0.001 s is outside the allowed range \(0, inf\) s",
+    ),
+    "a driver without a path": (
+        lambda: full_vehicle.road_excitation(full_vehicle.FullVehicle(), 1e-3, 10, 10.0, driver=PreviewDriver()),
+        TypeError,
+        r"path = None is not a path: a driver needs the path it follows",
+    ),
+    "a start of two numbers": (
+        lambda: full_vehicle.road_excitation(full_vehicle.FullVehicle(), 1e-3, 10, 10.0, start=(0.0, 0.3)),
+        ValueError,
+        r"start = \(0.0, 0.3\) m, m, rad has shape \(2,\)",
+    ),
+    # semi-active controllers
+    "valve commands above fully open": (
+        lambda: control.parameters(RollPlane(), 1e-3, settings=control.ValveSettings(ride=(2.0, 2.0, 2.0))),
+        ValueError,
+        r"settings.ride = .* \(fraction open\) is outside the allowed range \[0, 1\]",
+    ),
+    "switching thresholds the wrong way round": (
+        lambda: control.parameters(
+            RollPlane(), 1e-3, switching=control.SwitchingRule(upper_threshold=0.5, lower_threshold=5.0)
+        ),
+        ValueError,
+        r"switching.lower_threshold = 5.0 m/s\^2 is above switching.upper_threshold = 0.5 m/s\^2",
+    ),
+    "a negative noise seed": (
+        lambda: control.parameters(RollPlane(), 1e-3, seed=-1),
+        ValueError,
+        r"seed = -1 is outside the allowed range",
+    ),
+    # the design optimiser's start and steps
+    "a start outside the box": (
+        lambda: optimise(ride_study(), {"accumulator_2_volume": 1.0}),
+        ValueError,
+        r"start\['accumulator_2_volume'\] = 1.0 .* is outside the allowed range",
+    ),
+    "a start of another study": (
+        lambda: optimise(ride_study(), {"volume": 1e-3}),
+        ValueError,
+        r"start: \['volume'\] are not variables of the study",
+    ),
+    "1.5 optimiser steps": (lambda: optimise(ride_study(), steps=1.5), TypeError, r"steps = 1.5 is not an integer"),
+    # metrics and batches
+    "the RMS of no samples": (
+        lambda: metrics.rms(jnp.ones(0)),
+        ValueError,
+        r"x has shape \(0,\): expected \(..., N\), N >= 1 samples",
+    ),
+    "the Wk RMS of a number": (
+        lambda: metrics.wk_weighted_rms(3.0, 1e-3),
+        ValueError,
+        r"acceleration has shape \(\): expected",
+    ),
+    "a batch of a scalar": (
+        lambda: parallel.batch_map(lambda x: 2 * x, chunk=2)(jnp.float64(3.0)),
+        ValueError,
+        r"a mapped argument is a scalar",
+    ),
+    "a chunk of 1.5": (lambda: parallel.chunked_vmap(lambda x: x, 1.5), ValueError, r"chunk = 1.5 \(elements\)"),
+    "a gas spring of negative volume": (
+        lambda: gas.polytropic_spring_rate(1.4, 3e6, -1e-4, 8e-4),
+        ValueError,
+        r"volume = -0.0001 m\^3 is outside the allowed range",
+    ),
 }
 
 
@@ -426,6 +527,25 @@ def test_simulate_warns_when_a_run_uses_up_its_gas_charge():
     with warnings.catch_warnings():
         warnings.simplefilter("error", SimulationWarning)
         simulate(QuarterCar(), Strut(), Excitation.from_road(HalfCosineBump(0.03, 1.0), 5.0, 0.4, 1e-3), 1e-3)
+
+
+def test_a_design_file_missing_strut_keys_is_named_as_such(tmp_path, capsys):
+    # the design's strut table replaces the configuration's [strut] whole: a partial one is the design file's fault
+    design_file = tmp_path / "partial.json"
+    design_file.write_text(json.dumps({"strut": {"piston_area": 8e-4, "accumulator_volumes": [1e-4, 2e-4]}}))
+    assert main(["simulate", BUMP_CONFIG, "--design", str(design_file)]) == 2
+    assert_one_short_line(capsys.readouterr().err, "its 'strut' table lacks")
+
+
+def test_design_loads_name_the_configuration_keys(tmp_path):
+    from hpsjax.config.design import load_design
+
+    text = (ROOT / "configs" / "design_ride.toml").read_text()
+    text = text.replace("[design]", "[design]\nempty_sprung_mass = 900.0\ngross_sprung_mass = 500.0", 1)
+    path = tmp_path / "design.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=r"\[design\] gross_sprung_mass = 500.0 kg is outside the allowed range"):
+        load_design(path)
 
 
 # ----- signals --------------------------------------------------------------------------------------------------

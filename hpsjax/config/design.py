@@ -63,6 +63,11 @@ def load_design(path: str | os.PathLike[str]) -> DesignRun:
             mass = float(spec.vehicle.sprung_mass)
             empty = values["empty_sprung_mass"] or 0.8 * mass
             gross = values["gross_sprung_mass"] or 1.2 * mass
+            if not gross > empty:  # named by the configuration's keys, not LoadDistribution's fields
+                raise ValueError(
+                    f"gross_sprung_mass = {gross!r} kg is outside the allowed range (empty_sprung_mass = {empty!r}, "
+                    "inf) kg"
+                )
             loads = LoadDistribution(empty=empty, gross=gross)
     except ValueError as error:
         raise ConfigError(f"[design] {error}") from None

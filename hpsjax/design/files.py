@@ -141,6 +141,14 @@ def read_design_strut(path: str | Path) -> dict:
             f"design file {path}: no 'strut' table (expected the JSON of `hpsjax optimise --json` "
             f"or of optimise/design_4s4.py --json)"
         )
+    # the table replaces the configuration's [strut] whole: every key `strut_table` writes must be there
+    optional = {"thermal_time_constant_reference_volume", "polytropic_exponent"}
+    missing = sorted(set(strut_table(Strut())) - optional - set(data["strut"]))
+    if missing:
+        raise ValueError(
+            f"design file {path}: its 'strut' table lacks {', '.join(missing)} (it replaces the configuration's "
+            "[strut] table whole: every key of `hpsjax optimise --json`'s strut table is needed)"
+        )
     return data["strut"]
 
 

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from hpsjax._checks import check_range
 from hpsjax._progress import Progress
 from hpsjax.design.study import Study
 
@@ -103,6 +104,22 @@ class OptimisationResult:
         return self.study.configure(self.design)[0]
 
 
+def _check_start(box, start: dict) -> None:
+    """A start inside the box (strictly: the box coordinates of a bound are infinite), by the study's names."""
+    unknown = sorted(set(start) - set(box.lower))
+    if unknown:
+        raise ValueError(f"start: {unknown} are not variables of the study; its variables: {sorted(box.lower)}")
+    for key, value in start.items():
+        check_range(
+            f"start[{key!r}]",
+            value,
+            "(SI units of the field)",
+            lower=float(box.lower[key]),
+            upper=float(box.upper[key]),
+            upper_inclusive=False,
+        )
+
+
 def optimise(
     study: Study,
     start: dict | None = None,
@@ -127,9 +144,12 @@ def optimise(
         warn: collect the warnings of `hpsjax.design.diagnostics.design_warnings` at the optimum (one more
             simulation).
     """
+    if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)):
+        raise TypeError(f"steps = {steps!r} is not an integer: expected an integer >= 1 (L-BFGS iterations)")
     if steps < 1:
         raise ValueError(f"steps = {steps} is outside the allowed range [1, inf)")
     box = study.box
+    _check_start(box, start or {})
     start = {**box.centre(), **(start or {})}
     objective = objective or study.objective
     f = differentiable(lambda u: objective(box.to_design(u)), study.gradient_mode)
