@@ -108,7 +108,15 @@ import numpy as np
 import optax
 
 from hpsjax import metrics
-from hpsjax._checks import check_choice, check_positive, check_range, check_seed, check_unit_interval, is_concrete
+from hpsjax._checks import (
+    check_choice,
+    check_positive,
+    check_range,
+    check_seed,
+    check_unit_interval,
+    is_concrete,
+    short_repr,
+)
 from hpsjax.gas import GasModel
 from hpsjax.manoeuvre import DoubleLaneChange, double_lane_change, sample_lateral_acceleration
 from hpsjax.road import two_track_iso8608, sample_road
@@ -468,6 +476,10 @@ def _full_vehicle_strut_positions(vehicle):
 
 def parameters(vehicle: QuarterCar | RollPlane, time_step: float, *, seed: int = 0, **changes) -> ControllerParameters:
     """`ControllerParameters` for `vehicle` at step `time_step` (s), noise from `seed`, other fields by keyword."""
+    if not isinstance(vehicle, (QuarterCar, RollPlane)) and type(vehicle).__name__ != "FullVehicle":
+        raise TypeError(
+            f"vehicle = {short_repr(vehicle)} is not a vehicle: expected an hpsjax QuarterCar, RollPlane or FullVehicle"
+        )
     check_positive("time_step", time_step, "s", shape=())
     check_seed("seed", seed)
     p = ControllerParameters(

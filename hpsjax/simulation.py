@@ -692,6 +692,22 @@ def _check_outputs(outputs: Any, vehicle_type: type) -> None:
         )
 
 
+def _check_controller_parameters(params: Any, vehicle, dt) -> None:
+    """`hpsjax.control`'s parameters made for this vehicle and time step (its filters and noise are per step)."""
+    positions = getattr(params, "strut_lateral_positions", None)
+    if positions is not None and np.shape(positions)[0] != vehicle.n_struts:
+        raise ValueError(
+            f"controller_params are for a vehicle of {np.shape(positions)[0]} strut(s), not this "
+            f"{type(vehicle).__name__}'s {vehicle.n_struts}: build them with control.parameters(vehicle, dt)"
+        )
+    time_step = getattr(params, "time_step", None)
+    if time_step is not None and is_concrete((time_step, dt)) and not math.isclose(float(time_step), float(dt)):
+        raise ValueError(
+            f"controller_params.time_step = {float(time_step):g} s is not the run's dt = {float(dt):g} s: build them "
+            "with control.parameters(vehicle, dt)"
+        )
+
+
 def simulate(
     vehicle: Vehicle,
     strut: Strut,
@@ -802,6 +818,8 @@ def simulate(
     strut.validate()
     segment_length(checkpoint, excitation.n_steps)  # a ValueError for an unknown schedule, before compiling
     passive = controller is None
+    if not passive:
+        _check_controller_parameters(controller_params, vehicle, dt)
     if passive:
         controller, controller_params = (
             passive_controller,

@@ -24,7 +24,7 @@ from hpsjax.config import ConfigError, load_config
 from hpsjax.config.errors import literal
 from hpsjax import control, full_vehicle, gas, manoeuvre, metrics, parallel
 from hpsjax import road as road_module
-from hpsjax.design import Bound, LoadDistribution, load_statistics, optimise, ride_study
+from hpsjax.design import Bound, LoadDistribution, Variable, load_statistics, optimise, ride_study
 from hpsjax.driver import PreviewDriver
 from hpsjax.gas import GasModel
 from hpsjax.road import HalfCosineBump, iso8608_profile
@@ -466,6 +466,35 @@ API_CASES = {
         lambda: control.parameters(RollPlane(), 1e-3, seed=-1),
         ValueError,
         r"seed = -1 is outside the allowed range",
+    ),
+    "controller parameters of a roll plane on a quarter car": (
+        lambda: simulate(
+            QuarterCar(),
+            Strut(),
+            _steps(),
+            1e-3,
+            controller=control.fixed,
+            controller_params=control.parameters(RollPlane(), 1e-3),
+        ),
+        ValueError,
+        r"controller_params are for a vehicle of 2 strut\(s\), not this QuarterCar's 1",
+    ),
+    "controller parameters of another time step": (
+        lambda: simulate(
+            QuarterCar(),
+            Strut(),
+            _steps(),
+            1e-3,
+            controller=control.fixed,
+            controller_params=control.parameters(QuarterCar(), 0.1),
+        ),
+        ValueError,
+        r"controller_params.time_step = 0.1 s is not the run's dt = 0.001 s",
+    ),
+    "a boolean bound": (
+        lambda: Variable("strut.damper_coefficients[0]", True, 15000.0),
+        TypeError,
+        r"lower bound of .* = True is not a number",
     ),
     # the design optimiser's start and steps
     "a start outside the box": (

@@ -140,7 +140,9 @@ class Variable:
         check_choice("scale", self.scale, SCALES)
         for bound in ("lower", "upper"):
             value = getattr(self, bound)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise TypeError(f"{bound} bound of {self.key} = {value!r} is not a number: expected a finite number")
+            if not math.isfinite(value):
                 raise ValueError(f"{bound} bound of {self.key} = {value!r} must be a finite number")
         if self.scale == "log" and not self.lower > 0:
             raise ValueError(
