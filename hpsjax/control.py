@@ -494,6 +494,10 @@ def parameters(vehicle: QuarterCar | RollPlane, time_step: float, *, seed: int =
 
 def initial_state(n_struts: int) -> ControllerState:
     """The state at static rest: filters and estimates at zero, ride mode, below-threshold timer at zero."""
+    if isinstance(n_struts, bool) or not isinstance(n_struts, (int, np.integer)) or n_struts < 1:
+        raise ValueError(
+            f"n_struts = {n_struts!r} is outside the allowed range: an integer >= 1 (the vehicle's n_struts)"
+        )
     zero = jnp.zeros(())
     meas = Measurements(
         time=zero,

@@ -775,6 +775,14 @@ def road_excitation(
         left = Flat() if left is None else left
         height, rate = sample_wheel_paths(left, right, speed, dt, n_steps, vehicle.wheelbase)
         speed = jnp.asarray(speed, dtype=float)
+    if steering is not None and not callable(steering):
+        advice = (
+            ": pass lambda t: steering.road_wheel_angle(t, steering_ratio)"
+            if hasattr(steering, "road_wheel_angle")
+            else ""
+        )
+        what = "is not a function of time t (s) -> road-wheel angle (rad)"
+        raise TypeError(f"steering = {short_repr(steering)} {what}{advice}")
     steer = jnp.zeros_like(time) if steering is None else jnp.asarray(steering(time), dtype=float)
     if driver is not None:
         if not callable(getattr(driver, "validate", None)):

@@ -654,6 +654,8 @@ def steering_from_csv(path: str | os.PathLike, *, angle_unit: str = "rad") -> St
             than two rows, or times that do not increase.
     """
     check_choice("angle_unit", angle_unit, ("rad", "deg"))
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path = {path!r} is not a file name: expected the CSV file's path")
     file = str(path)
     with open(file, encoding="utf-8") as handle:
         lines = handle.read().splitlines()

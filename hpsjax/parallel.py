@@ -94,6 +94,8 @@ def padded_size(n: int, n_devices: int) -> int:
     """The smallest multiple of `n_devices` that is >= n (n >= 1)."""
     if n < 1:
         raise ValueError(f"batch size n = {n} is outside the allowed range [1, inf)")
+    if isinstance(n_devices, bool) or not isinstance(n_devices, (int, np.integer)) or n_devices < 1:
+        raise ValueError(f"n_devices = {n_devices!r} is outside the allowed range: an integer >= 1")
     return -(-n // n_devices) * n_devices
 
 

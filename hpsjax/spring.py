@@ -37,6 +37,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hpsjax import gas as _gas
 from hpsjax._checks import check_positive, check_range
@@ -97,6 +98,7 @@ def gas_spring_for_load(
 ) -> GasSpring:
     """The `GasSpring` that carries `load` (N) at rest: P_s = p_atm + load/A."""
     check_positive("load", load, "N")
+    check_positive("piston_area", piston_area, "m^2")
     spring = GasSpring(
         piston_area=piston_area,
         static_volume=static_volume,
@@ -418,6 +420,9 @@ def periodic_response(spring: GasSpring, amplitude, frequency, n_steps: int = 10
     spring.validate()
     check_positive("amplitude", amplitude, "m")
     check_positive("frequency", frequency, "Hz")
+    for name, count in (("n_steps", n_steps), ("newton_iterations", newton_iterations)):
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
+            raise ValueError(f"{name} = {count!r} is outside the allowed range: an integer >= 1")
     return _periodic_response_jit(spring, amplitude, frequency, int(n_steps), int(newton_iterations))
 
 

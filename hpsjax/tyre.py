@@ -390,6 +390,8 @@ def _split_value(raw: str) -> tuple[str, bool] | None:
 
 
 def _parse_tir(file: str) -> dict[str, _Entry]:
+    if file == "None":
+        raise TypeError("path = None is not a file name: expected the .tir file's path")
     data = Path(file).read_bytes()
     control = _CONTROL_BYTES.search(data)
     if control:

@@ -22,7 +22,7 @@ from helpers import BUMP, ROOT, edited
 from hpsjax.cli import main
 from hpsjax.config import ConfigError, load_config
 from hpsjax.config.errors import literal
-from hpsjax import control, full_vehicle, gas, manoeuvre, metrics, parallel
+from hpsjax import control, full_vehicle, gas, manoeuvre, metrics, parallel, spring, tyre
 from hpsjax import road as road_module
 from hpsjax.design import Bound, LoadDistribution, Variable, load_statistics, optimise, ride_study
 from hpsjax.driver import PreviewDriver
@@ -495,6 +495,29 @@ API_CASES = {
         lambda: Variable("strut.damper_coefficients[0]", True, 15000.0),
         TypeError,
         r"lower bound of .* = True is not a number",
+    ),
+    "a steering input that is not a function of time": (
+        lambda: full_vehicle.road_excitation(
+            full_vehicle.FullVehicle(), 1e-3, 10, 10.0, steering=manoeuvre.step_steer(0.1)
+        ),
+        TypeError,
+        r"steering = .* is not a function of time t \(s\) -> road-wheel angle \(rad\): pass lambda t",
+    ),
+    "a tyre file named None": (lambda: tyre.read_tir(None), TypeError, r"path = None is not a file name"),
+    "a steering file named None": (
+        lambda: manoeuvre.steering_from_csv(None),
+        TypeError,
+        r"path = None is not a file name",
+    ),
+    "a controller state of -1 struts": (
+        lambda: control.initial_state(-1),
+        ValueError,
+        r"n_struts = -1 is outside the allowed range",
+    ),
+    "a spring cycle of 1.5 steps": (
+        lambda: spring.periodic_response(spring.GasSpring(), 0.01, 1.0, n_steps=1.5),
+        ValueError,
+        r"n_steps = 1.5 is outside the allowed range: an integer >= 1",
     ),
     # the design optimiser's start and steps
     "a start outside the box": (

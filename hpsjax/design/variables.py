@@ -247,6 +247,8 @@ class Box:
 
     def grid(self, n: int) -> dict:
         """An n x n (x ...) grid over the box, flattened: each value has shape (n^d,)."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f"n = {n!r} grid points per variable is outside the allowed range: an integer >= 2")
         mesh = np.meshgrid(*self.axes(n).values(), indexing="ij")
         return {k: jnp.asarray(m.ravel()) for k, m in zip(self.names, mesh)}
 
