@@ -940,6 +940,10 @@ def design_strut(design: dict, gas: str = "bwr-ee", *, levelling: bool = True, *
     `levelling` (default on, as on the sources' vehicle): at a load other than the nominal one the ride height is
     restored by the oil volume, so the strut stays at its nominal static position (`Strut.levelling`).
     """
+    needed = ("accumulator_1_volume", "accumulator_2_volume", "damper_1_coefficient", "damper_2_coefficient")
+    missing = [key for key in needed if key not in design]
+    if missing:
+        raise ValueError(f"design: {missing} missing; a 4S4 design gives {', '.join(needed)} (SI)")
     strut = Strut(
         gas=GasModel(gas),
         accumulator_volumes=jnp.array([design["accumulator_1_volume"], design["accumulator_2_volume"]]),
@@ -1082,6 +1086,8 @@ def lateral_response(steer_acceleration, sample_time: float, time_constant: floa
         time_constant: tau_y, s (`None` or 0: no lag, a_y = a_delta).
     """
     u = np.asarray(steer_acceleration, dtype=float)
+    if u.ndim != 1 or u.size < 1:
+        raise ValueError(f"steer_acceleration has shape {u.shape}: expected (M,), M >= 1 samples")
     if not time_constant:
         return u.copy()
     check_positive("time_constant", time_constant, "s")
@@ -1099,6 +1105,9 @@ def steering_signal(steer_acceleration, dt: float) -> np.ndarray:
     """The steering channel at the start of each step from a_delta at half steps (shape (2N + 1,)): rows
     (a_delta(t_k), its rate), the rate a backward difference over the last half step (causal), shape (N, 2)."""
     u = np.asarray(steer_acceleration, dtype=float)
+    if u.ndim != 1 or u.size < 3 or u.size % 2 == 0:
+        raise ValueError(f"steer_acceleration has shape {u.shape}: expected (2N + 1,), N >= 1 steps at half steps")
+    check_positive("dt", dt, "s", shape=())
     value = u[:-1:2]
     previous = np.concatenate(([u[0]], u[1:-2:2]))
     return np.stack([value, (value - previous) / (0.5 * dt)], axis=1)
@@ -1405,6 +1414,7 @@ def scenario_metrics(trajectory: Trajectory, sc: Scenario | FullVehicleScenario)
 def scenario_objective(metrics_: dict, reference: dict, ride_weight: float = 0.5):
     """J = w a_w/a_w,ride + (1 - w) phi/phi_handling: the ride score normalised by the passive ride setting's and
     the roll score by the passive handling setting's, so J = 1 when both are matched at once."""
+    check_range("ride_weight", ride_weight, "(-)", lower=0.0, upper=1.0, lower_inclusive=True)
     return (
         ride_weight * metrics_["wk_rms_sprung_acceleration"] / reference["wk_rms_sprung_acceleration"]
         + (1.0 - ride_weight) * metrics_["rms_roll_angle"] / reference["rms_roll_angle"]
@@ -1463,6 +1473,8 @@ def from_rule(rule: SwitchingRule, names=SWITCHING_PARAMETERS) -> jnp.ndarray:
     """The unconstrained coordinates u of `rule` (inverse of `to_rule`); every named gain (and the release
     pressure rate, if named) must be positive."""
     names = _check_names(names)
+    check_positive("switching.upper_threshold", rule.upper_threshold, "m/s^2")
+    check_positive("switching.hold_time", rule.hold_time, "s")
     ratio = float(rule.lower_threshold) / float(rule.upper_threshold)
     check_range("lower_threshold/upper_threshold", ratio, "(-)", lower=0.0, upper=1.0)
     values = {
@@ -1507,6 +1519,10 @@ def _from_json_number(value):
 def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRule:
     """The rule of a `rule_json` dict (`base` gives the static choices; default a hard `SwitchingRule`)."""
     base = SwitchingRule() if base is None else base
+    needed = ("upper_threshold_m_s2", "lower_threshold_m_s2", "hold_time_s", "roll_rate_gain_m_s2_per_rad_s")
+    missing = [key for key in needed if key not in data]
+    if missing:
+        raise ValueError(f"rule: {missing} missing (a `rule_json` dict holds {', '.join(needed)})")
     return base.replace(
         upper_threshold=data["upper_threshold_m_s2"],
         lower_threshold=data["lower_threshold_m_s2"],
@@ -1561,6 +1577,9 @@ def optimise_switching(
     returned: (rule, history, index of the selected step).
     """
     names = _check_names(names)
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+        raise ValueError(f"steps = {steps!r} is outside the allowed range: an integer >= 0 (Adam steps)")
+    check_positive("learning_rate", learning_rate, "(-)", shape=())
     hard = initial_rule.replace(relaxed=False)
     relaxed = initial_rule.replace(relaxed=True)
 
@@ -1599,6 +1618,11 @@ def switching_time(valves, dt: float, fraction: float = 0.9) -> float:
     """First time (s) at which a valve opening history (time last) has moved `fraction` of the way from its first
     to its last value (NaN if never)."""
     v = np.asarray(valves, dtype=float)
+    if v.ndim < 1 or v.shape[-1] < 1:
+        raise ValueError(f"valves has shape {v.shape}: expected (..., N), N >= 1 samples")
+    check_positive("dt", dt, "s", shape=())
+    if np.all(v[-1] == v[0]):  # a history that ends where it started never moved
+        return math.nan
     progress = (v - v[0]) / (v[-1] - v[0])
     hit = np.nonzero(progress >= fraction)[0]
     return float(hit[0] * dt) if hit.size else math.nan

@@ -519,6 +519,36 @@ API_CASES = {
         ValueError,
         r"n_steps = 1.5 is outside the allowed range: an integer >= 1",
     ),
+    "a 4S4 design without its dampers": (
+        lambda: control.design_strut({"accumulator_1_volume": 1e-3, "accumulator_2_volume": 2e-3}),
+        ValueError,
+        r"design: \['damper_1_coefficient', 'damper_2_coefficient'\] missing",
+    ),
+    "a switching rule with a zero threshold": (
+        lambda: control.from_rule(control.SwitchingRule(upper_threshold=0.0)),
+        ValueError,
+        r"switching.upper_threshold = 0.0 m/s\^2 is outside the allowed range",
+    ),
+    "a rule without its thresholds": (
+        lambda: control.rule_from_json({"hold_time_s": 0.5}),
+        ValueError,
+        r"rule: \['upper_threshold_m_s2', 'lower_threshold_m_s2', 'roll_rate_gain_m_s2_per_rad_s'\] missing",
+    ),
+    "a switching time at dt = -1 s": (
+        lambda: control.switching_time(np.linspace(0.0, 1.0, 5), -1.0),
+        ValueError,
+        r"dt = -1.0 s is outside the allowed range",
+    ),
+    "the steering channel at dt = 0": (
+        lambda: control.steering_signal(np.ones(5), 0.0),
+        ValueError,
+        r"dt = 0.0 s is outside the allowed range",
+    ),
+    "a ride weight of 2": (
+        lambda: control.scenario_objective({}, {}, 2.0),
+        ValueError,
+        r"ride_weight = 2.0 \(-\) is outside the allowed range \[0, 1\]",
+    ),
     # the design optimiser's start and steps
     "a start outside the box": (
         lambda: optimise(ride_study(), {"accumulator_2_volume": 1.0}),
