@@ -24,10 +24,11 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hpsjax import _pytree
 from hpsjax import reference_nitrogen as _span
-from hpsjax._checks import check_choice, check_positive, check_range
+from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
 from hpsjax._newton import newton_root
 
 MOLAR_MASS = 28.0134  # kg/kmol, nitrogen (Span et al. 2000)
@@ -97,9 +98,31 @@ _CP0 = (
 )
 
 
+#: The temperatures the gas functions accept, K: the range of the ideal-gas heat capacity every model's c_v starts
+#: from (Jacobsen & Stewart 1973: 60-2000 K); below it the real-gas equations give negative pressures (BWR at
+#: 10 K), above it c_v0 turns negative.
+TEMPERATURE_RANGE = (60.0, 2000.0)
+
+
+def _check_temperature(T) -> None:
+    check_range("temperature", T, "K", lower=TEMPERATURE_RANGE[0], upper=TEMPERATURE_RANGE[1], lower_inclusive=True)
+
+
+def _check_supercritical(T) -> None:
+    """The charge's Newton solves P(T, v) = P for v: unique above the critical temperature 126.192 K."""
+    check_range("temperature", T, "K", lower=_span.CRITICAL_TEMPERATURE, upper=TEMPERATURE_RANGE[1])
+
+
 def _check_state(T, v) -> None:
-    check_positive("temperature", T, "K")
+    _check_temperature(T)
     check_positive("specific_volume", v, "m^3/kg")
+    if is_concrete((T, v)):
+        try:
+            np.broadcast_shapes(np.shape(T), np.shape(v))
+        except ValueError:
+            raise ValueError(
+                f"temperature of shape {np.shape(T)} and specific_volume of shape {np.shape(v)} do not broadcast"
+            ) from None
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -119,7 +142,7 @@ def ideal_cv(T):
         >>> round(float(ideal_cv(300.0)), 1)  # J/(kg K); CoolProp gives 742.9
         742.2
     """
-    check_positive("temperature", T, "K")
+    _check_temperature(T)
     return ideal_cv_unchecked(jnp.asarray(T))
 
 
@@ -372,9 +395,10 @@ def bwr_specific_volume(T, P, constants: BWRConstants = DEFAULT_BWR):
     """Specific volume of BWR nitrogen at temperature T (K) and pressure P (Pa), m^3/kg.
 
     Solved by Newton's method; differentiable by the implicit-function theorem (`jax.lax.custom_root`).
-    Nitrogen is supercritical above 126.2 K, where the BWR isotherm is monotone, so the root is unique.
+    Nitrogen is supercritical above 126.2 K, where the BWR isotherm is monotone, so the root is unique; below it
+    (a liquid or a two-phase state) the temperature is refused.
     """
-    check_positive("temperature", T, "K")
+    _check_supercritical(T)
     check_positive("pressure", P, "Pa")
     return _solve_specific_volume(lambda t, w: _bwr_pressure(t, w, constants), T, P)
 
@@ -454,7 +478,7 @@ def reference_helmholtz_energy(T, v):
 def reference_specific_volume(T, P):
     """Specific volume of reference nitrogen at temperature T (K) and pressure P (Pa), m^3/kg (Newton, implicit
     gradients, as `bwr_specific_volume`)."""
-    check_positive("temperature", T, "K")
+    _check_supercritical(T)
     check_positive("pressure", P, "Pa")
     return _solve_specific_volume(_span._pressure, T, P)
 

@@ -213,7 +213,13 @@ def test_bwr_specific_volume_inverts_pressure():
 @pytest.mark.parametrize(
     "call, match",
     [
-        (lambda: gas.bwr_pressure(-1.0, 1e-2), r"temperature = -1.0 K .*\(0, inf\)"),
+        (lambda: gas.bwr_pressure(-1.0, 1e-2), r"temperature = -1.0 K .*\[60, 2000\]"),
+        # below the ideal-gas heat capacity's range BWR's pressure turns negative (-1.2e8 Pa at 10 K, 0.005 m^3/kg)
+        (lambda: gas.bwr_pressure(10.0, 0.005), r"temperature = 10.0 K is outside the allowed range \[60, 2000\] K"),
+        (lambda: gas.ideal_cv(1e5), r"temperature = 100000.0 K is outside the allowed range \[60, 2000\] K"),
+        # the charge's Newton solve has one root only above the critical temperature
+        (lambda: gas.bwr_specific_volume(20.0, 1e6), r"temperature = 20.0 K is outside the allowed range \(126.192"),
+        (lambda: gas.bwr_pressure(np.ones(3) * 300.0, np.ones(4) * 0.005), r"do not broadcast"),
         (lambda: gas.bwr_pressure(300.0, 0.0), r"specific_volume = 0.0 m\^3/kg"),
         (lambda: gas.bwr_cv(float("nan"), 1e-2), r"temperature = nan K"),
         (lambda: gas.ideal_pressure(300.0, np.array([1e-2, -1e-3])), r"specific_volume"),
