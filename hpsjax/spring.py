@@ -40,7 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax import gas as _gas
-from hpsjax._checks import check_positive, check_range
+from hpsjax._checks import check_positive, check_range, is_concrete
 from hpsjax.gas import STANDARD_ATMOSPHERE, GasModel
 from hpsjax.integrate import rk4_step
 
@@ -77,6 +77,19 @@ class GasSpring:
     def charge_mass(self):
         """Nitrogen mass m = V_s / v(T_a, P_s) of the charge (the spring's own equation of state), kg."""
         return self.gas.charge_mass(self.static_pressure, self.static_volume)
+
+    def check_stroke(self, displacement) -> None:
+        """Raise `ValueError` for a concrete compression x (m) at or beyond the whole gas volume, A x >= V_s: the
+        gas would be used up (zero or negative volume), no state of the spring."""
+        if not is_concrete(displacement):
+            return
+        x = np.asarray(displacement, dtype=float)
+        limit = float(self.static_volume) / float(self.piston_area)
+        if x.size and np.nanmax(x) >= limit:
+            raise ValueError(
+                f"displacement = {float(np.nanmax(x))!r} m is outside the allowed range (-inf, V_s/A = {limit:.4g}) m:"
+                " the piston would sweep the whole gas volume"
+            )
 
     def gas_volume(self, displacement):
         """V = V_s - A x, m^3, for compression x (m)."""
@@ -130,6 +143,7 @@ def isothermal_force(spring: GasSpring, displacement):
         spring: the gas spring.
         displacement: compression x from the static position, m (any shape).
     """
+    spring.check_stroke(displacement)
     x = jnp.asarray(displacement, dtype=float)
     T = spring.gas.ambient_temperature
     return _force(spring, spring.gas.pressure(spring.charge_mass(), spring.gas_volume(x), T))
@@ -339,8 +353,15 @@ def displacement_response(spring: GasSpring, displacement, displacement_rate, dt
         `SpringResponse` at the full steps t = 0, dt, ..., N dt (N + 1 samples).
     """
     spring.validate()
-    check_positive("dt", dt, "s")
+    check_positive("dt", dt, "s", shape=())
+    spring.check_stroke(displacement)
+    x, xr = np.shape(displacement), np.shape(displacement_rate)
+    if len(x) != 1 or x[0] < 3 or x[0] % 2 == 0 or xr != x:
+        raise ValueError(
+            f"displacement of shape {x} and displacement_rate of shape {xr}: expected both (2N + 1,), N >= 1 steps"
+        )
     T0 = spring.gas.ambient_temperature if initial_temperature is None else initial_temperature
+    check_positive("initial_temperature", T0, "K")
     return _displacement_response(
         spring,
         jnp.asarray(displacement, dtype=float),
@@ -419,7 +440,8 @@ def periodic_response(spring: GasSpring, amplitude, frequency, n_steps: int = 10
     """
     spring.validate()
     check_positive("amplitude", amplitude, "m")
-    check_positive("frequency", frequency, "Hz")
+    check_positive("frequency", frequency, "Hz", shape=())
+    spring.check_stroke(amplitude)
     for name, count in (("n_steps", n_steps), ("newton_iterations", newton_iterations)):
         if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 1:
             raise ValueError(f"{name} = {count!r} is outside the allowed range: an integer >= 1")

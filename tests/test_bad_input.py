@@ -549,6 +549,16 @@ API_CASES = {
         ValueError,
         r"ride_weight = 2.0 \(-\) is outside the allowed range \[0, 1\]",
     ),
+    "a spring cycle that sweeps the whole gas volume": (
+        lambda: spring.periodic_response(spring.GasSpring(), 0.3, 1.0, n_steps=16),
+        ValueError,
+        r"displacement = 0.3 m is outside the allowed range \(-inf, V_s/A = 0.2037\) m",
+    ),
+    "a spring history of two lengths": (
+        lambda: spring.displacement_response(spring.GasSpring(), jnp.zeros(5), jnp.zeros(7), 1e-3),
+        ValueError,
+        r"displacement of shape \(5,\) and displacement_rate of shape \(7,\)",
+    ),
     # the design optimiser's start and steps
     "a start outside the box": (
         lambda: optimise(ride_study(), {"accumulator_2_volume": 1.0}),
