@@ -105,7 +105,8 @@ class OptimisationResult:
 
 
 def _check_start(box, start: dict) -> None:
-    """A start inside the box (strictly: the box coordinates of a bound are infinite), by the study's names."""
+    """A start in the box (a bound itself is allowed: the box coordinates are clipped just inside), by the
+    study's names."""
     unknown = sorted(set(start) - set(box.lower))
     if unknown:
         raise ValueError(f"start: {unknown} are not variables of the study; its variables: {sorted(box.lower)}")
@@ -116,7 +117,7 @@ def _check_start(box, start: dict) -> None:
             "(SI units of the field)",
             lower=float(box.lower[key]),
             upper=float(box.upper[key]),
-            upper_inclusive=False,
+            lower_inclusive=True,
         )
 
 
