@@ -285,6 +285,11 @@ def _steps(n: int = 10, tracks: int = 1) -> Excitation:
     return Excitation(jnp.zeros((tracks, 2 * n + 1)), jnp.zeros((tracks, 2 * n + 1)), jnp.zeros(2 * n + 1))
 
 
+def _fixed_control(params):
+    """The default quarter car at dt = 1 ms under `control.fixed` with `params`."""
+    return simulate(QuarterCar(), Strut(), _steps(), 1e-3, controller=control.fixed, controller_params=params)
+
+
 LANE_CHANGE_PATH = manoeuvre.double_lane_change_course().path
 
 # (what is wrong, the call, the exception, a regular expression its message must match): each must be refused
@@ -468,26 +473,12 @@ API_CASES = {
         r"seed = -1 is outside the allowed range",
     ),
     "controller parameters of a roll plane on a quarter car": (
-        lambda: simulate(
-            QuarterCar(),
-            Strut(),
-            _steps(),
-            1e-3,
-            controller=control.fixed,
-            controller_params=control.parameters(RollPlane(), 1e-3),
-        ),
+        lambda: _fixed_control(control.parameters(RollPlane(), 1e-3)),
         ValueError,
         r"controller_params are for a vehicle of 2 strut\(s\), not this QuarterCar's 1",
     ),
     "controller parameters of another time step": (
-        lambda: simulate(
-            QuarterCar(),
-            Strut(),
-            _steps(),
-            1e-3,
-            controller=control.fixed,
-            controller_params=control.parameters(QuarterCar(), 0.1),
-        ),
+        lambda: _fixed_control(control.parameters(QuarterCar(), 0.1)),
         ValueError,
         r"controller_params.time_step = 0.1 s is not the run's dt = 0.001 s",
     ),
