@@ -943,6 +943,7 @@ __all__ = [
     "DEFAULT_BWR",
     "GAS_CONSTANT",
     "GAS_MODELS",
+    "TEMPERATURE_RANGE",
     "MOLAR_MASS",
     "STANDARD_ATMOSPHERE",
     "BWRConstants",
