@@ -911,6 +911,8 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
     Returns:
         (P2 in Pa, T2 in K). Differentiable in every argument.
     """
+    if not isinstance(model, GasModel):
+        raise TypeError(f'model = {model!r:.60} is not an hpsjax.gas.GasModel: expected e.g. GasModel("bwr-ee")')
     check_positive("pressure", pressure, "Pa")
     check_positive("volume_ratio", volume_ratio, "(dimensionless)")
     p1, t1, ratio = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=float) for x in (pressure, temperature, volume_ratio)))

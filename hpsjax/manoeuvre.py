@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_allocation, check_choice, check_positive, check_range, is_concrete
+from hpsjax._checks import check_allocation, check_choice, check_positive, check_range, is_concrete, short_repr
 from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
 
 #: g for quoting accelerations in g, m/s^2: the one value of g in hpsjax (`hpsjax.vehicle.GRAVITY`, 9.81 m/s^2, the
@@ -324,7 +324,9 @@ def sample_lateral_acceleration(manoeuvre: DoubleLaneChange, dt: float, n_steps:
     Returns:
         a_y in m/s^2, shape (2 n_steps + 1,).
     """
-    check_positive("dt", dt, "s")
+    if not isinstance(manoeuvre, DoubleLaneChange):
+        raise TypeError(f"manoeuvre = {short_repr(manoeuvre)} is not an hpsjax.manoeuvre.DoubleLaneChange")
+    check_positive("dt", dt, "s", shape=())
     if not isinstance(n_steps, (int, np.integer)) or isinstance(n_steps, bool) or n_steps < 1:
         raise ValueError(f"n_steps = {n_steps!r} is outside the allowed range [1, inf) (an integer)")
     time = 0.5 * jnp.asarray(dt, dtype=float) * jnp.arange(2 * int(n_steps) + 1)
@@ -376,6 +378,16 @@ class Path:
     section_ends: tuple[float, ...]  # m, stations of the ends of sections 1..5
     centres: tuple[float, float, float]  # m, lateral positions of the three lane centres
 
+    def __post_init__(self):  # static geometry (also rebuilt by JAX from its own values): always concrete
+        ends = np.asarray(self.section_ends, dtype=float)
+        if ends.shape != (5,) or not np.all(np.isfinite(ends)) or not np.all(np.diff(ends) > 0) or ends[0] <= 0:
+            raise ValueError(
+                f"section_ends = {self.section_ends!r} m: expected the five stations of the sections' ends, positive "
+                "and increasing"
+            )
+        if np.shape(self.centres) != (3,) or not np.all(np.isfinite(np.asarray(self.centres, dtype=float))):
+            raise ValueError(f"centres = {self.centres!r} m: expected three finite lane centres")
+
     def lateral_offset(self, x: jax.Array) -> jax.Array:
         """Path centre line y(x) in m at station x in m (any shape)."""
         return _blend_path(x, self.section_ends, self.centres)[0]
@@ -417,6 +429,11 @@ class CircularPath:
 
     radius: float  # m
     turn: float = 1.0  # +1 left, -1 right
+
+    def __post_init__(self):  # static (JAX rebuilds it from the same concrete values)
+        check_positive("radius", self.radius, "m", shape=())
+        if isinstance(self.turn, bool) or self.turn not in (1.0, -1.0):
+            raise ValueError(f"turn = {self.turn!r} is not one of 1.0 (left), -1.0 (right)")
 
     def _centre_offset(self, x, y):
         return jnp.asarray(x, dtype=float), jnp.asarray(y, dtype=float) - self.turn * self.radius
@@ -479,7 +496,7 @@ class SteadyStateCircle:
             check_positive("initial_speed", self.initial_speed, "m/s")
             check_positive("lateral_acceleration_rate", self.lateral_acceleration_rate, "m/s^3")
             check_positive("duration", self.duration, "s")
-            if self.turn not in (1.0, -1.0):
+            if isinstance(self.turn, bool) or self.turn not in (1.0, -1.0):
                 raise ValueError(f"turn = {self.turn!r} is not one of 1.0 (left), -1.0 (right)")
 
     @property

@@ -25,7 +25,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_allocation, check_choice, check_positive, check_range, check_seed, is_concrete
+from hpsjax._checks import (
+    check_allocation,
+    check_choice,
+    check_positive,
+    check_range,
+    check_seed,
+    is_concrete,
+    short_repr,
+)
 
 #: Reference spatial frequency of ISO 8608, cycles/m.
 ISO8608_REFERENCE_WAVENUMBER = 0.1  # cycles/m
@@ -605,6 +613,8 @@ def enveloped(profile: SampledProfile, contact_length: float = 0.2) -> SampledPr
         profile: a uniformly sampled profile.
         contact_length: L, m (passenger-car and light-truck tyres: about 0.15-0.25 m).
     """
+    if not isinstance(profile, SampledProfile):
+        raise TypeError(f"profile = {short_repr(profile)} is not an hpsjax.road.SampledProfile")
     distance = np.asarray(profile.grid_distance)
     height = np.asarray(profile.grid_height)
     # a contact patch at most as long as the profile (longer, the average would be of the padding)
@@ -743,6 +753,9 @@ def sample_wheel_paths(
     Returns:
         (height in m, rate in m/s), each of shape (4, 2 n_steps + 1).
     """
+    for name, road in (("left", left), ("right", right)):
+        if not (road is None and name == "right") and not callable(getattr(road, "height", None)):
+            raise TypeError(f"{name} = {short_repr(road)} is not a road profile: expected one of hpsjax.road's")
     check_positive("wheelbase", wheelbase, "m")
     right = left if right is None else right
     front_left, front_left_rate = sample_road(left, speed, dt, n_steps)

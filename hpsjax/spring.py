@@ -352,6 +352,8 @@ def displacement_response(spring: GasSpring, displacement, displacement_rate, dt
     Returns:
         `SpringResponse` at the full steps t = 0, dt, ..., N dt (N + 1 samples).
     """
+    if not isinstance(spring, GasSpring):
+        raise TypeError(f"spring = {spring!r:.60} is not an hpsjax.spring.GasSpring")
     spring.validate()
     check_positive("dt", dt, "s", shape=())
     spring.check_stroke(displacement)
@@ -438,6 +440,8 @@ def periodic_response(spring: GasSpring, amplitude, frequency, n_steps: int = 10
     Returns:
         `SpringResponse` over one settled cycle (n_steps samples, the endpoint excluded).
     """
+    if not isinstance(spring, GasSpring):
+        raise TypeError(f"spring = {spring!r:.60} is not an hpsjax.spring.GasSpring")
     spring.validate()
     check_positive("amplitude", amplitude, "m")
     check_positive("frequency", frequency, "Hz", shape=())

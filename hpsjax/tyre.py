@@ -602,6 +602,8 @@ def write_tir(
     The relaxation length is written as PTY2 = 2.25 and PTY1 = σ_α/(sin(2 atan(1/PTY2)) R_0) with R_0 the
     given unloaded radius (m); scaling factors are all 1.
     """
+    if not isinstance(tyre, MagicFormulaTyre):
+        raise TypeError(f"tyre = {tyre!r:.60} is not an hpsjax.tyre.MagicFormulaTyre")
     tyre.validate()
     check_positive("unloaded_radius", unloaded_radius, "m")
     pty2 = 2.25

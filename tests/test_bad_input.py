@@ -6,6 +6,7 @@ deep nesting, bad file names and files, huge strings, runs too long or too large
 exist, time steps beyond a fast mode's stability limit, bad outputs, and non-finite inputs to the Python API.
 """
 
+import functools
 import json
 import os
 import signal
@@ -285,6 +286,11 @@ def _steps(n: int = 10, tracks: int = 1) -> Excitation:
     return Excitation(jnp.zeros((tracks, 2 * n + 1)), jnp.zeros((tracks, 2 * n + 1)), jnp.zeros(2 * n + 1))
 
 
+@functools.cache
+def _ride_study():
+    return ride_study()
+
+
 def _fixed_control(params):
     """The default quarter car at dt = 1 ms under `control.fixed` with `params`."""
     return simulate(QuarterCar(), Strut(), _steps(), 1e-3, controller=control.fixed, controller_params=params)
@@ -550,18 +556,45 @@ API_CASES = {
         ValueError,
         r"displacement of shape \(5,\) and displacement_rate of shape \(7,\)",
     ),
+    "a circle of zero radius": (lambda: manoeuvre.CircularPath(0.0), ValueError, r"radius = 0.0 m is outside"),
+    "a circle turning by half": (
+        lambda: manoeuvre.CircularPath(40.0, turn=0.5),
+        ValueError,
+        r"turn = 0.5 is not one of 1.0 \(left\), -1.0 \(right\)",
+    ),
+    "a path whose stations go back": (
+        lambda: manoeuvre.Path((15.0, 15.0, 70.0, 70.0, 110.0), (0.0, 3.0, 0.0)),
+        ValueError,
+        r"section_ends = .* m: expected the five stations of the sections' ends, positive and increasing",
+    ),
+    "a lane change by name": (
+        lambda: manoeuvre.sample_lateral_acceleration("dlc", 1e-3, 3),
+        TypeError,
+        r"manoeuvre = 'dlc' is not an hpsjax.manoeuvre.DoubleLaneChange",
+    ),
+    "an envelope of a name": (lambda: road_module.enveloped("x"), TypeError, r"profile = 'x' is not"),
+    "a gas model by name in isentrope": (
+        lambda: gas.isentrope("bwr-ee", 3e6, 300.0, 2.0),
+        TypeError,
+        r"model = 'bwr-ee' is not an hpsjax.gas.GasModel",
+    ),
+    "a spring by name": (
+        lambda: spring.periodic_response("sp", 0.01, 1.0),
+        TypeError,
+        r"spring = 'sp' is not an hpsjax.spring.GasSpring",
+    ),
     # the design optimiser's start and steps
     "a start outside the box": (
-        lambda: optimise(ride_study(), {"accumulator_2_volume": 1.0}),
+        lambda: optimise(_ride_study(), {"accumulator_2_volume": 1.0}),
         ValueError,
         r"start\['accumulator_2_volume'\] = 1.0 .* is outside the allowed range",
     ),
     "a start of another study": (
-        lambda: optimise(ride_study(), {"volume": 1e-3}),
+        lambda: optimise(_ride_study(), {"volume": 1e-3}),
         ValueError,
         r"start: \['volume'\] are not variables of the study",
     ),
-    "1.5 optimiser steps": (lambda: optimise(ride_study(), steps=1.5), TypeError, r"steps = 1.5 is not an integer"),
+    "1.5 optimiser steps": (lambda: optimise(_ride_study(), steps=1.5), TypeError, r"steps = 1.5 is not an integer"),
     # metrics and batches
     "the RMS of no samples": (
         lambda: metrics.rms(jnp.ones(0)),
@@ -590,6 +623,7 @@ API_CASES = {
 @pytest.mark.parametrize("case", list(API_CASES))
 def test_api_refuses_bad_input_naming_the_parameter(case):
     call, error, message = API_CASES[case]
+    _ride_study()  # the design cases' study is built once, outside the timing
     start = time.perf_counter()
     with pytest.raises(error, match=message):
         call()

@@ -87,6 +87,8 @@ def _toml_value(value) -> str:
 
 def strut_toml(strut: Strut, comment: str | None = None) -> str:
     """The `[strut]` table of `strut_table` as TOML text (one key a line, units in comments)."""
+    if not isinstance(strut, Strut):
+        raise TypeError(f"strut = {strut!r:.60} is not an hpsjax.Strut")
     lines = [f"# {line}" for line in (comment or "").splitlines()]
     lines.append("[strut]")
     for key, value in strut_table(strut).items():
