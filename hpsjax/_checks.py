@@ -64,6 +64,19 @@ def _numbers(name: str, value: Any, unit: str, allowed: str) -> np.ndarray:
     return raw.astype(float)
 
 
+def as_numbers(name: str, value: Any, unit: str, *, allowed: str = "(-inf, inf)") -> np.ndarray:
+    """`value` as a float NumPy array, or `TypeError` naming the parameter for text, `None`, booleans, ragged
+    nesting and anything else that is not a real number or an array of them (the type test of `check_range`,
+    without its range; `allowed` is the range quoted in the message). For concrete values only."""
+    return _numbers(name, value, unit, allowed)
+
+
+def check_flag(name: str, value: Any) -> None:
+    """Raise `TypeError` unless `value` is a boolean (a static switch: "no" or 0 would be read as a truth value)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} = {short_repr(value)} is not a boolean: expected True or False")
+
+
 def check_range(
     name: str,
     value: Any,
@@ -108,6 +121,19 @@ def check_range(
 def check_positive(name: str, value: Any, unit: str, *, shape: tuple[int, ...] | None = None) -> None:
     """Raise `ValueError` unless every entry of `value` is finite and strictly positive (see `check_range`)."""
     check_range(name, value, unit, lower=0.0, shape=shape)
+
+
+def check_broadcast(**arrays: Any) -> None:
+    """Raise `ValueError` naming the parameters and their shapes unless the (concrete) arrays broadcast together,
+    e.g. ``mass of shape (2,) and volume of shape (3,) do not broadcast``; nothing for tracers."""
+    if not is_concrete(tuple(arrays.values())):
+        return
+    shapes = {name: np.shape(value) for name, value in arrays.items()}
+    try:
+        np.broadcast_shapes(*shapes.values())
+    except ValueError:
+        described = [f"{name} of shape {shape}" for name, shape in shapes.items()]
+        raise ValueError(f"{', '.join(described[:-1])} and {described[-1]} do not broadcast") from None
 
 
 def check_choice(name: str, value: str, choices: tuple[str, ...]) -> None:
@@ -167,8 +193,11 @@ def check_window(window: Any, dt: Any, n_samples: int) -> None:
 
 
 __all__ = [
+    "as_numbers",
     "check_allocation",
+    "check_broadcast",
     "check_choice",
+    "check_flag",
     "check_positive",
     "check_range",
     "check_seed",

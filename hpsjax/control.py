@@ -99,6 +99,7 @@ import dataclasses
 import json
 import math
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import NamedTuple
 
@@ -110,6 +111,7 @@ import optax
 from hpsjax import metrics
 from hpsjax._checks import (
     check_choice,
+    check_flag,
     check_positive,
     check_range,
     check_seed,
@@ -323,7 +325,13 @@ class ControllerParameters:
         return dataclasses.replace(self, **changes)
 
     def validate(self) -> None:
-        """Raise `ValueError` naming the parameter for a value outside its physical range (concrete values)."""
+        """Raise `ValueError` naming the parameter for a value outside its physical range (concrete values), and
+        `TypeError` for a record of the wrong kind or a static switch that is not a boolean."""
+        for name, kind in (("settings", ValveSettings), ("sensors", SensorModel), ("switching", SwitchingRule)):
+            if not isinstance(getattr(self, name), kind):
+                raise TypeError(f"{name} = {short_repr(getattr(self, name))} is not an hpsjax.control.{kind.__name__}")
+        check_flag("sensors.tilt_compensation", self.sensors.tilt_compensation)
+        check_flag("switching.relaxed", self.switching.relaxed)
         check_positive("time_step", self.time_step, "s")
         check_positive("sensors.low_pass_time_constant", self.sensors.low_pass_time_constant, "s")
         check_positive("sensors.lateral_low_pass_time_constant", self.sensors.lateral_low_pass_time_constant, "s")
@@ -345,6 +353,8 @@ class ControllerParameters:
             raise ValueError(
                 f"steering has shape {np.shape(self.steering)}: expected (N, 2), one row (m/s^2, m/s^3) per step"
             )
+        if self.steering is not None:
+            check_range("steering", self.steering, "(m/s^2, m/s^3)")  # finite
         check_positive("switching.upper_threshold", self.switching.upper_threshold, "m/s^2")
         check_positive("switching.lower_threshold", self.switching.lower_threshold, "m/s^2")
         check_positive("switching.hold_time", self.switching.hold_time, "s")
@@ -599,6 +609,7 @@ def sense(measurements: Measurements, state: ControllerState, params: Controller
         travel_velocity=prev.travel_velocity + alpha * (raw.travel_velocity - prev.travel_velocity),
     )
     measured = filtered
+    check_flag("sensors.tilt_compensation", s.tilt_compensation)  # static: also under jit
     if s.lateral_accelerometer == "body-fixed" and s.tilt_compensation:
         y = jnp.asarray(params.strut_lateral_positions, dtype=float)
         norm = jnp.sum(y * y)
@@ -704,6 +715,7 @@ def switching_update(signal, handling_fraction, time_below, rule: SwitchingRule,
     timer (b -> 0) leaves m unchanged, as in the hard rule. The relaxed rule tends to the hard one as beta -> inf
     (except at exact ties), and every quantity in it is differentiable in s_low, s_high, t_hold and beta.
     """
+    check_flag("switching.relaxed", rule.relaxed)  # static: also under jit
     cumulative = rule.hold == "cumulative"
     if not rule.relaxed:
         below = (signal < rule.lower_threshold).astype(float)
@@ -972,9 +984,23 @@ def ride_roll_stability(vehicle: RollPlane, strut: Strut, sprung_mass: float | N
         strut: the 4S4 strut (both accumulators count; valve 3 open).
         sprung_mass: the axle's sprung mass, kg (default the vehicle's own).
     """
+    _check_roll_plane(vehicle, strut)
+    if sprung_mass is not None:
+        check_positive("sprung_mass", sprung_mass, "kg", shape=())
     mass = float(vehicle.sprung_mass if sprung_mass is None else sprung_mass)
     check_positive("sprung_mass", mass, "kg")
     return float(_ride_roll_stability(vehicle, strut, mass))
+
+
+def _check_roll_plane(vehicle, strut) -> None:
+    """`TypeError` unless `vehicle` is a `RollPlane` and `strut` (when given) a `Strut`."""
+    if not isinstance(vehicle, RollPlane):
+        raise TypeError(
+            f"vehicle = {short_repr(vehicle)} is not a roll plane: expected an hpsjax RollPlane, the half car with "
+            "roll (a QuarterCar has none)"
+        )
+    if strut is not None and not isinstance(strut, Strut):
+        raise TypeError(f"strut = {short_repr(strut)} is not an hpsjax.Strut")
 
 
 @jax.jit
@@ -1155,7 +1181,8 @@ def scenario(
 
     check_positive("dt", dt, "s")
     check_positive("straight_time", straight_time, "s")
-    vehicle = vehicle or defender_roll_plane()
+    vehicle = defender_roll_plane() if vehicle is None else vehicle
+    _check_roll_plane(vehicle, strut)
     if sprung_mass is not None:
         check_positive("sprung_mass", sprung_mass, "kg")
         nominal = vehicle.sprung_mass if vehicle.nominal_sprung_mass is None else vehicle.nominal_sprung_mass
@@ -1164,7 +1191,7 @@ def scenario(
             nominal_sprung_mass=nominal,
             roll_inertia=vehicle.roll_inertia * float(sprung_mass) / vehicle.sprung_mass,
         )
-    strut = strut or design_strut(design or DEFAULT_DESIGN)
+    strut = design_strut(design or DEFAULT_DESIGN) if strut is None else strut
     _check_ride_roll_stability(vehicle, strut)
     dlc = double_lane_change(speed, start_time=straight_time, settle_time=straight_time)
     n = int(round(dlc.duration / dt))
@@ -1272,7 +1299,7 @@ def full_vehicle_scenario(
             body); `None`: nominal. Give a levelled strut (`Strut.levelling`) to keep the nominal ride height.
     """
     from hpsjax.driver import PreviewDriver
-    from hpsjax.full_vehicle import defender_110, road_excitation
+    from hpsjax.full_vehicle import FullVehicle, defender_110, road_excitation
     from hpsjax.manoeuvre import DEFAULT_DLC_SPEED, double_lane_change_course
     from hpsjax.road import enveloped, two_track_belgian_paving
 
@@ -1282,6 +1309,13 @@ def full_vehicle_scenario(
     preset_vehicle, preset_strut = defender_110()
     vehicle = preset_vehicle if vehicle is None else vehicle
     strut = preset_strut if strut is None else strut
+    if not isinstance(vehicle, FullVehicle):
+        raise TypeError(
+            f"vehicle = {short_repr(vehicle)} is not a full vehicle: expected an hpsjax FullVehicle (control.scenario "
+            "is the roll plane's)"
+        )
+    if not isinstance(strut, Strut):
+        raise TypeError(f"strut = {short_repr(strut)} is not an hpsjax.Strut")
     if sprung_mass is not None:
         check_positive("sprung_mass", sprung_mass, "kg")
         nominal = vehicle.sprung_mass if vehicle.nominal_sprung_mass is None else vehicle.nominal_sprung_mass
@@ -1516,13 +1550,37 @@ def _from_json_number(value):
     return jnp.asarray(value, dtype=float) if isinstance(value, (list, tuple)) else value
 
 
+#: The numbers of a `rule_json` dict: (unit, lower bound, lower bound included), as `ControllerParameters.validate`.
+_RULE_JSON_NUMBERS = {
+    "upper_threshold_m_s2": ("m/s^2", 0.0, False),
+    "lower_threshold_m_s2": ("m/s^2", 0.0, False),
+    "hold_time_s": ("s", 0.0, False),
+    "roll_rate_gain_m_s2_per_rad_s": ("m/s^2 per rad/s", 0.0, True),
+    "steering_gain": ("(-)", 0.0, True),
+    "steering_rate_gain_s": ("s", 0.0, True),
+    "sharpness": ("(-)", 0.0, False),
+    "release_time_s": ("s", 0.0, True),
+    "damping_release_time_s": ("s", 0.0, True),
+    "release_pressure_rate_Pa_s": ("Pa/s", 0.0, True),
+}
+
+
 def rule_from_json(data: dict, base: SwitchingRule | None = None) -> SwitchingRule:
     """The rule of a `rule_json` dict (`base` gives the static choices; default a hard `SwitchingRule`)."""
     base = SwitchingRule() if base is None else base
+    if not isinstance(data, Mapping):
+        raise TypeError(f"rule = {short_repr(data)} is not a dict: expected a `rule_json` dict")
+    if not isinstance(base, SwitchingRule):
+        raise TypeError(f"base = {short_repr(base)} is not an hpsjax.control.SwitchingRule")
     needed = ("upper_threshold_m_s2", "lower_threshold_m_s2", "hold_time_s", "roll_rate_gain_m_s2_per_rad_s")
     missing = [key for key in needed if key not in data]
     if missing:
         raise ValueError(f"rule: {missing} missing (a `rule_json` dict holds {', '.join(needed)})")
+    for key, (unit, lower, lower_inclusive) in _RULE_JSON_NUMBERS.items():
+        if key in data:  # numbers, not text (a string would be compared as a threshold only inside the run)
+            check_range(f"rule[{key!r}]", data[key], unit, lower=lower, lower_inclusive=lower_inclusive)
+    if "hold" in data:
+        check_choice("rule['hold']", data["hold"], HOLD_MODES)
     return base.replace(
         upper_threshold=data["upper_threshold_m_s2"],
         lower_threshold=data["lower_threshold_m_s2"],

@@ -26,7 +26,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_allocation, check_choice, check_positive, check_range, is_concrete, short_repr
+from hpsjax import _pytree
+from hpsjax._checks import (
+    as_numbers,
+    check_allocation,
+    check_choice,
+    check_positive,
+    check_range,
+    is_concrete,
+    short_repr,
+)
 from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
 
 #: g for quoting accelerations in g, m/s^2: the one value of g in hpsjax (`hpsjax.vehicle.GRAVITY`, 9.81 m/s^2, the
@@ -488,7 +497,7 @@ class SteadyStateCircle:
     initial_speed: float = 5.0  # m/s
     lateral_acceleration_rate: float = 0.1  # m/s^3
     duration: float = 60.0  # s
-    turn: float = 1.0  # +1 left, -1 right
+    turn: float = dataclasses.field(default=1.0, metadata={"static": True})  # +1 left, -1 right
 
     def __post_init__(self):
         if is_concrete((self.radius, self.initial_speed, self.lateral_acceleration_rate, self.duration)):
@@ -529,15 +538,12 @@ class SteadyStateCircle:
         return self.turn * self.speed(t) / self.radius
 
 
-# a pytree (the floats differentiable, the turn direction static), so that it can be the full vehicle's speed history
-jax.tree_util.register_dataclass(
-    SteadyStateCircle,
-    data_fields=["radius", "initial_speed", "lateral_acceleration_rate", "duration"],
-    meta_fields=["turn"],
-)
+# a pytree (the floats differentiable, the turn direction static), so that it can be the full vehicle's speed history;
+# JAX rebuilds it without `__post_init__` (hpsjax._pytree), so that its checks never see gradients or tracers
+_pytree.parameters(SteadyStateCircle)
 
 
-@jax.tree_util.register_dataclass
+@_pytree.parameters
 @dataclasses.dataclass(frozen=True)
 class SpeedHistory:
     """A prescribed forward speed U(t), piecewise linear through the knots (time[i], speed[i]) and constant
@@ -554,8 +560,8 @@ class SpeedHistory:
 
     def __post_init__(self):
         if is_concrete((self.times, self.speeds)):
-            time = np.asarray(self.times, dtype=float)
-            speed = np.asarray(self.speeds, dtype=float)
+            time = as_numbers("SpeedHistory: times", self.times, "s")
+            speed = as_numbers("SpeedHistory: speeds", self.speeds, "m/s", allowed="(0, inf)")
             if time.ndim != 1 or time.shape != speed.shape or time.size < 2:
                 raise ValueError(
                     f"SpeedHistory: times and speeds must be 1-D of the same length >= 2, got shapes {time.shape} "

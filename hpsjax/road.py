@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hpsjax._checks import (
+    as_numbers,
     check_allocation,
     check_choice,
     check_positive,
@@ -248,8 +249,8 @@ class SampledProfile:
 
     def __init__(self, distance: Any, height: Any):
         if is_concrete((distance, height)):
-            distance = np.asarray(distance, dtype=float)
-            height = np.asarray(height, dtype=float)
+            distance = as_numbers("distance", distance, "m")
+            height = as_numbers("height", height, "m")
             _validate_grid(distance, height)
         object.__setattr__(self, "grid_distance", distance)
         object.__setattr__(self, "grid_height", height)
@@ -522,7 +523,7 @@ def two_track_iso8608(
     Returns:
         (left, right) `SampledProfile`s on the same grid.
     """
-    check_positive("track_width", track_width, "m")
+    check_positive("track_width", track_width, "m", shape=())
     n_max, n_points, _, distance = _random_profile_setup(road_class, length, spacing, n_min, n_max, ramp_length)
     k, n_k, amplitude = _harmonic_amplitudes(ISO8608_CLASS_PSD[road_class], n_points, spacing, n_min, n_max)
     check_seed("seed", seed)
@@ -792,7 +793,7 @@ def two_track_belgian_paving(
     check_positive("spacing", spacing, "m")
     check_range("stone_length", stone_length, "m", lower=4.0 * spacing, lower_inclusive=True)
     check_range("crown_height", crown_height, "m", lower=0.0, lower_inclusive=True)
-    check_positive("track_width", track_width, "m")
+    check_positive("track_width", track_width, "m", shape=())
     n_max, n_points, _, distance = _random_profile_setup("D", length, spacing, n_min, None, ramp_length)
     k, n_k, amplitude = _harmonic_amplitudes(BELGIAN_PAVING_PSD, n_points, spacing, n_min, n_max)
     check_seed("seed", seed)

@@ -694,6 +694,11 @@ def _check_outputs(outputs: Any, vehicle_type: type) -> None:
 
 def _check_controller_parameters(params: Any, vehicle, dt) -> None:
     """`hpsjax.control`'s parameters made for this vehicle and time step (its filters and noise are per step)."""
+    if params is None:
+        raise TypeError(
+            "controller_params = None: controller_params is required with a controller; for hpsjax.control's "
+            "controllers build them with control.parameters(vehicle, dt)"
+        )
     positions = getattr(params, "strut_lateral_positions", None)
     if positions is not None and np.shape(positions)[0] != vehicle.n_struts:
         raise ValueError(
@@ -706,6 +711,10 @@ def _check_controller_parameters(params: Any, vehicle, dt) -> None:
             f"controller_params.time_step = {float(time_step):g} s is not the run's dt = {float(dt):g} s: build them "
             "with control.parameters(vehicle, dt)"
         )
+    from hpsjax.control import ControllerParameters  # here: hpsjax.control imports this module
+
+    if isinstance(params, ControllerParameters):
+        params.validate()  # ranges, flags and the steering table (the concrete values; tracers are skipped)
 
 
 def simulate(
@@ -730,7 +739,8 @@ def simulate(
         controller: a pure function (measurements, controller_state, controller_params) -> (valve commands of
             shape (W, 3), new controller state), evaluated once per step inside the scan; default passive (the
             strut's own valve settings). Static: a new function compiles anew.
-        controller_params: the controller's parameters (a pytree).
+        controller_params: the controller's parameters (a pytree); required with a controller
+            (`hpsjax.control.parameters(vehicle, dt)` builds those of `hpsjax.control`'s controllers).
         controller_state: the controller's initial state (a pytree).
         outputs: names of the outputs to keep (static); `None` keeps all. The valve commands (`commands`,
             shape (W, 3, N)) are always kept.

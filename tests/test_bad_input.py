@@ -23,7 +23,7 @@ from helpers import BUMP, ROOT, edited
 from hpsjax.cli import main
 from hpsjax.config import ConfigError, load_config
 from hpsjax.config.errors import literal
-from hpsjax import control, full_vehicle, gas, manoeuvre, metrics, parallel, spring, tyre
+from hpsjax import control, design, full_vehicle, gas, manoeuvre, metrics, parallel, spring, tyre
 from hpsjax import road as road_module
 from hpsjax.design import Bound, LoadDistribution, Variable, load_statistics, optimise, ride_study
 from hpsjax.driver import PreviewDriver
@@ -297,6 +297,8 @@ def _fixed_control(params):
 
 
 LANE_CHANGE_PATH = manoeuvre.double_lane_change_course().path
+LANE_CHANGE = manoeuvre.double_lane_change()
+RULE_JSON = control.rule_json(control.SwitchingRule())
 
 # (what is wrong, the call, the exception, a regular expression its message must match): each must be refused
 # before any tracing, naming the parameter (and its unit, range or expected shape)
@@ -616,6 +618,117 @@ API_CASES = {
         lambda: gas.polytropic_spring_rate(1.4, 3e6, -1e-4, 8e-4),
         ValueError,
         r"volume = -0.0001 m\^3 is outside the allowed range",
+    ),
+    # a wrong kind of vehicle, strut or record: a TypeError naming it, not an AttributeError from inside
+    "a handling study of a quarter car": (
+        lambda: design.handling_study(vehicle=QuarterCar()),
+        TypeError,
+        r"vehicle = QuarterCar\(.* is not a vehicle with roll: expected an hpsjax RollPlane or FullVehicle",
+    ),
+    "a handling study of a name": (
+        lambda: design.handling_study(vehicle="defender"),
+        TypeError,
+        r"vehicle = 'defender' is not a vehicle with roll",
+    ),
+    "a handling study of a strut by name": (
+        lambda: design.handling_study(strut="4s4"),
+        TypeError,
+        r"strut = '4s4' is not an hpsjax.Strut",
+    ),
+    "a ride study of a name": (
+        lambda: design.ride_study(vehicle="defender"),
+        TypeError,
+        r"vehicle = 'defender' is not a vehicle: expected an hpsjax QuarterCar, RollPlane or FullVehicle",
+    ),
+    "a scenario of a quarter car": (
+        lambda: control.scenario(vehicle=QuarterCar()),
+        TypeError,
+        r"vehicle = QuarterCar\(.* is not a roll plane: expected an hpsjax RollPlane",
+    ),
+    "a full-vehicle scenario of a roll plane": (
+        lambda: control.full_vehicle_scenario(vehicle=RollPlane()),
+        TypeError,
+        r"vehicle = RollPlane\(.* is not a full vehicle: expected an hpsjax FullVehicle",
+    ),
+    "the ride roll stability of a quarter car": (
+        lambda: control.ride_roll_stability(QuarterCar(), Strut()),
+        TypeError,
+        r"vehicle = QuarterCar\(.* is not a roll plane: expected an hpsjax RollPlane",
+    ),
+    "a controller without its parameters": (
+        lambda: _fixed_control(None),
+        TypeError,
+        r"controller_params = None: controller_params is required with a controller; .*control.parameters\(vehicle, ",
+    ),
+    # arrays where a number is expected
+    "a lane change sampled at two time steps": (
+        lambda: manoeuvre.sample_lateral_acceleration(LANE_CHANGE, np.array([1e-3, 2e-3]), 3),
+        ValueError,
+        r"dt = .* s has shape \(2,\): expected a single number",
+    ),
+    "two ISO road tracks of two track widths": (
+        lambda: road_module.two_track_iso8608("C", 10.0, np.array([1.486, 1.6]), seed=0),
+        ValueError,
+        r"track_width = .* m has shape \(2,\): expected a single number",
+    ),
+    "two paving tracks of two track widths": (
+        lambda: road_module.two_track_belgian_paving(10.0, [1.486, 1.6], seed=0),
+        ValueError,
+        r"track_width = \[1.486, 1.6\] m has shape \(2,\): expected a single number",
+    ),
+    # text where a number is expected
+    "a rule threshold as text": (
+        lambda: control.rule_from_json(RULE_JSON | {"upper_threshold_m_s2": "1.0"}),
+        TypeError,
+        r"rule\['upper_threshold_m_s2'\] = '1.0' is not a number: expected a value in \(0, inf\) m/s\^2",
+    ),
+    "a rule hold time of None": (
+        lambda: control.rule_from_json(RULE_JSON | {"hold_time_s": None}),
+        TypeError,
+        r"rule\['hold_time_s'\] = None is not a number",
+    ),
+    "a road profile of text": (
+        lambda: road_module.SampledProfile(["a", "b"], [0.0, 0.0]),
+        TypeError,
+        r"distance = \['a', 'b'\] is not a number: expected a value in \(-inf, inf\) m",
+    ),
+    "a speed history of text": (
+        lambda: manoeuvre.SpeedHistory(["a", "b"], [10.0, 12.0]),
+        TypeError,
+        r"SpeedHistory: times = \['a', 'b'\] is not a number",
+    ),
+    "a speed history of ragged speeds": (
+        lambda: manoeuvre.SpeedHistory([0.0, 1.0], [[10.0], [12.0, 13.0]]),
+        TypeError,
+        r"SpeedHistory: speeds = .* is not a number: expected a value in \(0, inf\) m/s",
+    ),
+    # records checked when they are used
+    "a relaxed rule of 'no'": (
+        lambda: control.parameters(RollPlane(), 1e-3, switching=control.SwitchingRule(relaxed="no")),
+        TypeError,
+        r"switching.relaxed = 'no' is not a boolean: expected True or False",
+    ),
+    "a relaxed rule of 'no' in a run": (
+        lambda: _fixed_control(
+            control.parameters(QuarterCar(), 1e-3).replace(switching=control.SwitchingRule(relaxed="no"))
+        ),
+        TypeError,
+        r"switching.relaxed = 'no' is not a boolean",
+    ),
+    "tilt compensation of 'no'": (
+        lambda: control.parameters(RollPlane(), 1e-3, sensors=control.SensorModel(tilt_compensation="no")),
+        TypeError,
+        r"sensors.tilt_compensation = 'no' is not a boolean: expected True or False",
+    ),
+    "a NaN steering table": (
+        lambda: control.parameters(RollPlane(), 1e-3, steering=np.full((10, 2), np.nan)),
+        ValueError,
+        r"steering = .*nan.* \(m/s\^2, m/s\^3\) is outside the allowed range",
+    ),
+    "a NaN steering table in a run": (
+        lambda: _fixed_control(control.parameters(QuarterCar(), 1e-3).replace(steering=jnp.full((10, 2), jnp.nan))),
+        ValueError,
+        r"steering = .*nan.* \(m/s\^2, m/s\^3\) is outside the allowed range",
     ),
 }
 

@@ -10,6 +10,7 @@ from hpsjax.manoeuvre import (
     DEFAULT_DLC_SPEED,
     STANDARD_GRAVITY,
     CircularPath,
+    SpeedHistory,
     SteadyStateCircle,
     double_lane_change,
     double_lane_change_course,
@@ -341,3 +342,20 @@ def test_course_result_batch_equals_loop():
         single = course.evaluate(x, jnp.full_like(x, offset), jnp.zeros_like(x), 1.79, 4.6)
         for field, value in zip(single._fields, single):
             np.testing.assert_array_equal(getattr(batched, field)[i], value, err_msg=field)
+
+
+def test_speed_histories_are_differentiable_leaf_by_leaf():
+    """`jax.grad` with respect to a whole speed history rebuilds it from its gradients (a radius gradient is
+    negative): its construction checks must not run then. Closed forms: V = sqrt(V_0^2 + R a t) and the knots'
+    linear weights."""
+    circle = SteadyStateCircle(radius=40.0, initial_speed=5.0, lateral_acceleration_rate=0.1, duration=60.0)
+    t = 10.0
+    g = jax.grad(lambda c: c.speed(t))(circle)
+    speed = math.sqrt(5.0**2 + 40.0 * 0.1 * t)
+    np.testing.assert_allclose(g.radius, 0.1 * t / (2 * speed), rtol=1e-14)
+    np.testing.assert_allclose(g.initial_speed, 5.0 / speed, rtol=1e-14)
+    np.testing.assert_allclose(g.lateral_acceleration_rate, 40.0 * t / (2 * speed), rtol=1e-14)
+    history = SpeedHistory(times=jnp.array([0.0, 4.0]), speeds=jnp.array([10.0, 20.0]))
+    h = jax.grad(lambda s: s.speed(1.0))(history)
+    np.testing.assert_allclose(h.speeds, [0.75, 0.25], rtol=1e-14)
+    np.testing.assert_allclose(h.times, [-10.0 * 0.75 / 4.0, -10.0 * 0.25 / 4.0], rtol=1e-14)

@@ -14,7 +14,7 @@ strut, road or manoeuvre, variables, constraints) can be replaced.
 
 from __future__ import annotations
 
-from hpsjax._checks import check_range, check_positive, check_unit_interval
+from hpsjax._checks import check_positive, check_range, check_unit_interval, short_repr
 from hpsjax.design.study import Constraints, Study
 from hpsjax.design.variables import Variable, assign, check_path
 from hpsjax.driver import PreviewDriver
@@ -82,6 +82,11 @@ def ride_variables(volume=(0.1e-3, 2.0e-3), damping=(1000.0, 15000.0)) -> tuple[
     )
 
 
+def _check_strut(strut) -> None:
+    if not isinstance(strut, Strut):
+        raise TypeError(f"strut = {short_repr(strut)} is not an hpsjax.Strut")
+
+
 def handling_study(
     *,
     vehicle=None,
@@ -123,8 +128,14 @@ def handling_study(
         run_out: on the full vehicle, time simulated after the CG would reach the course's end at `speed`, s.
     """
     check_positive("dt", dt, "s")
-    vehicle = vehicle or defender_roll_plane()
-    strut = strut or Strut(gas=GasModel(gas), levelling=True)
+    vehicle = defender_roll_plane() if vehicle is None else vehicle
+    if not isinstance(vehicle, (RollPlane, FullVehicle)):
+        raise TypeError(
+            f"vehicle = {short_repr(vehicle)} is not a vehicle with roll: expected an hpsjax RollPlane or FullVehicle "
+            "(the handling study scores body roll; a QuarterCar has none)"
+        )
+    strut = Strut(gas=GasModel(gas), levelling=True) if strut is None else strut
+    _check_strut(strut)
     strut = strut.replace(valve3_open=0.0, bypass_valves_open=(0.0, 0.0))
     common = dict(
         name="handling",
@@ -208,10 +219,16 @@ def ride_study(
     check_positive("speed", speed, "m/s")
     for i, opening in enumerate(bypass_valves_open):
         check_unit_interval(f"bypass_valves_open[{i}]", opening)
-    vehicle = vehicle or QuarterCar()
+    vehicle = QuarterCar() if vehicle is None else vehicle
+    if not isinstance(vehicle, (QuarterCar, RollPlane, FullVehicle)):
+        raise TypeError(
+            f"vehicle = {short_repr(vehicle)} is not a vehicle: expected an hpsjax QuarterCar, RollPlane or FullVehicle"
+        )
     full = isinstance(vehicle, FullVehicle)
     setting = dict(valve3_open=1.0, bypass_valves_open=tuple(float(b) for b in bypass_valves_open))
-    strut = (strut or Strut(gas=GasModel(gas), levelling=True)).replace(**setting)
+    strut = Strut(gas=GasModel(gas), levelling=True) if strut is None else strut
+    _check_strut(strut)
+    strut = strut.replace(**setting)
     if full and vehicle.strut_rear is not None:
         vehicle = vehicle.replace(strut_rear=vehicle.strut_rear.replace(**setting))
     if handling_design:
