@@ -28,7 +28,7 @@ import numpy as np
 
 from hpsjax import _pytree
 from hpsjax import reference_nitrogen as _span
-from hpsjax._checks import check_choice, check_positive, check_range, is_concrete
+from hpsjax._checks import check_broadcast, check_choice, check_positive, check_range, is_concrete
 from hpsjax._newton import newton_root
 
 MOLAR_MASS = 28.0134  # kg/kmol, nitrogen (Span et al. 2000)
@@ -116,13 +116,7 @@ def _check_supercritical(T) -> None:
 def _check_state(T, v) -> None:
     _check_temperature(T)
     check_positive("specific_volume", v, "m^3/kg")
-    if is_concrete((T, v)):
-        try:
-            np.broadcast_shapes(np.shape(T), np.shape(v))
-        except ValueError:
-            raise ValueError(
-                f"temperature of shape {np.shape(T)} and specific_volume of shape {np.shape(v)} do not broadcast"
-            ) from None
+    check_broadcast(temperature=T, specific_volume=v)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -742,6 +736,16 @@ class GasModel:
     def _law(self) -> _GasLaw:
         return _MODELS[self.name]
 
+    def _check_charge(self, mass, volume, temperature, **others) -> None:
+        """Refuse a concrete gas state outside the model's domain, before any computation: mass m (kg) and volume
+        V (m^3) > 0, T (K) in `TEMPERATURE_RANGE` (not for the isothermal models, which hold T at T_a), and
+        arguments that broadcast together (`others`: more arrays by name)."""
+        check_positive("mass", mass, "kg")
+        check_positive("volume", volume, "m^3")
+        if not self.is_isothermal:
+            _check_temperature(temperature)
+        check_broadcast(mass=mass, volume=volume, temperature=temperature, **others)
+
     @property
     def equation_of_state(self) -> str:
         """The equation of state: "ideal", "bwr" or "reference"."""
@@ -766,12 +770,19 @@ class GasModel:
         return ideal_gamma(self.ambient_temperature)
 
     def pressure(self, mass, volume, temperature):
-        """Gas pressure P(m, V, T), Pa. The isothermal models ignore T and use the ambient temperature."""
+        """Gas pressure P(m, V, T), Pa. The isothermal models ignore T and use the ambient temperature.
+
+        Concrete arguments are checked: m > 0 kg, V > 0 m^3, T in `TEMPERATURE_RANGE` K (models that use it),
+        shapes that broadcast (`ValueError` naming the parameter).
+        """
+        self._check_charge(mass, volume, temperature)
         return self._law.process.pressure(self, self._law.eos, mass, volume, temperature)
 
     def temperature_rate(self, mass, volume, temperature, volume_rate):
         """dT/dt of the gas, K/s, for a volume rate dV/dt (m^3/s): (T_a - T)/tau - T (dP/dT)_v/(m c_v) dV/dt for
         the `-ee` models, -(n - 1) T/V dV/dt for `ideal-adiabatic`, 0 for the isothermal ones."""
+        check_range("volume_rate", volume_rate, "m^3/s")
+        self._check_charge(mass, volume, temperature, volume_rate=volume_rate)
         return self.heating_rate(temperature) + self.pressure_and_heating(mass, volume, temperature)[1] * volume_rate
 
     def pressure_and_heating(self, mass, volume, temperature):
@@ -781,10 +792,13 @@ class GasModel:
 
         h = -T (dP/dT)_v/(m c_v) (energy equation), -(n - 1) T/V (polytropic), 0 (isothermal).
         """
+        self._check_charge(mass, volume, temperature)
         return self._law.process.pressure_and_heating(self, self._law.eos, mass, volume, temperature)
 
     def heating_rate(self, temperature):
         """The wall heat term of the energy equation, (T_a - T)/tau, K/s (0 without the energy equation)."""
+        if not self.is_isothermal:
+            _check_temperature(temperature)
         return self._law.process.heating_rate(self, temperature)
 
     def heat_flow(self, mass, volume, temperature):
@@ -793,6 +807,7 @@ class GasModel:
         For the isothermal and polytropic models the heat exchanged is implicit in the process; see
         `stored_energy`.
         """
+        self._check_charge(mass, volume, temperature)
         return self._law.process.heat_flow(self, self._law.eos, mass, volume, temperature)
 
     def stored_energy(self, mass, volume, temperature):
@@ -801,12 +816,17 @@ class GasModel:
         Internal energy m u for the `-ee` models; m R T/(n - 1) for the polytropic model; the Helmholtz free energy
         m a(T_a, v) for the isothermal models (work at constant temperature changes a, not u).
         """
+        self._check_charge(mass, volume, temperature)
         return self._law.process.stored_energy(self, self._law.eos, mass, volume, temperature)
 
     def specific_volume(self, pressure, temperature=None):
         """Specific volume at pressure P (Pa) and temperature T (K; default ambient), m^3/kg, of the model's
         equation of state (Newton with implicit gradients for the real gases)."""
         T = self.ambient_temperature if temperature is None else temperature
+        check_positive("pressure", pressure, "Pa")
+        # the real gases' Newton solve has one root only above the critical temperature
+        (_check_supercritical if self.is_real_gas else _check_temperature)(T)
+        check_broadcast(pressure=pressure, temperature=T)
         return self._law.eos.specific_volume(self, T, pressure)
 
     def charge_mass(self, static_pressure, static_volume):
@@ -816,17 +836,20 @@ class GasModel:
         """
         check_positive("static_pressure", static_pressure, "Pa")
         check_positive("static_volume", static_volume, "m^3")
+        check_broadcast(static_pressure=static_pressure, static_volume=static_volume)
         return static_volume / self.specific_volume(static_pressure)
 
     def eos_pressure(self, temperature, specific_volume):
         """Pressure of the model's equation of state at (T, v), Pa, whatever its thermal process (the isothermal
         models' `pressure` holds T at T_a; this does not)."""
+        _check_state(temperature, specific_volume)
         return self._law.eos.pressure(
             self, jnp.asarray(temperature, dtype=float), jnp.asarray(specific_volume, dtype=float)
         )
 
     def specific_entropy(self, temperature, specific_volume):
         """Specific entropy s(T, v) = -(da/dT)_v of the model's equation of state, J/(kg K) (arbitrary reference)."""
+        _check_state(temperature, specific_volume)
         return self._law.eos.entropy(
             self, jnp.asarray(temperature, dtype=float), jnp.asarray(specific_volume, dtype=float)
         )
@@ -842,6 +865,11 @@ class GasModel:
             new_specific_volume: v, m^3/kg (broadcasts).
             iterations: Newton steps (12 converge to rounding over the strut's envelope).
         """
+        _check_state(temperature, specific_volume)
+        check_positive("new_specific_volume", new_specific_volume, "m^3/kg")
+        check_broadcast(
+            temperature=temperature, specific_volume=specific_volume, new_specific_volume=new_specific_volume
+        )
         eos = self._law.eos
         T1, v1, v = jnp.broadcast_arrays(
             *(jnp.asarray(a, dtype=float) for a in (temperature, specific_volume, new_specific_volume))
@@ -856,6 +884,7 @@ class GasModel:
     def heat_capacity_ratio(self, temperature, specific_volume):
         """gamma = c_p/c_v of the model's equation of state at (T, v): c_p = c_v + T (dP/dT)_v^2/(-(dP/dv)_T),
         with (dP/dv)_T by forward-mode differentiation of the pressure (c_p0/c_v0 for the ideal gas)."""
+        _check_state(temperature, specific_volume)
         eos = self._law.eos
         T = jnp.asarray(temperature, dtype=float)
         v = jnp.broadcast_to(jnp.asarray(specific_volume, dtype=float), jnp.shape(T + specific_volume))
@@ -910,19 +939,31 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
 
     Returns:
         (P2 in Pa, T2 in K). Differentiable in every argument.
+
+    Raises:
+        ValueError: for concrete arguments, naming `volume_ratio`, when the end state leaves the gas model's range:
+            T2 outside `TEMPERATURE_RANGE` for the models with an energy equation (above 2000 K the ideal-gas heat
+            capacity correlation of every model turns negative, the entropy is no longer monotone in T, and a
+            strong compression has no end state: Newton's method gives NaN), P2 above the reference equation's
+            2200 MPa for the real gases, or an end state that is not finite. Under `jit` these are not checked.
     """
     if not isinstance(model, GasModel):
         raise TypeError(f'model = {model!r:.60} is not an hpsjax.gas.GasModel: expected e.g. GasModel("bwr-ee")')
     check_positive("pressure", pressure, "Pa")
     check_positive("volume_ratio", volume_ratio, "(dimensionless)")
+    check_broadcast(pressure=pressure, temperature=temperature, volume_ratio=volume_ratio)
     p1, t1, ratio = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=float) for x in (pressure, temperature, volume_ratio)))
     if model.is_isothermal:
         t_a = jnp.broadcast_to(jnp.asarray(model.ambient_temperature, dtype=float), p1.shape)
         v2 = model.specific_volume(p1, t_a) / ratio
-        return model._law.eos.pressure(model, t_a, v2), t_a
+        end = model._law.eos.pressure(model, t_a, v2), t_a
+        _check_end_state(model, (p1, t_a, ratio), end)
+        return end
     if not model.has_energy_equation:
         n = model.exponent()
-        return p1 * ratio**n, t1 * ratio ** (n - 1.0)
+        end = p1 * ratio**n, t1 * ratio ** (n - 1.0)
+        _check_end_state(model, (p1, t1, ratio), end)
+        return end
     check_positive("temperature", temperature, "K")
     eos = model._law.eos
 
@@ -936,7 +977,81 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
         return eos.pressure(model, t_end, v_end), t_end
 
     v1 = model.specific_volume(p1, t1)
-    return jnp.vectorize(end_temperature)(t1, v1, ratio)
+    _check_end_temperature(model, (p1, t1, ratio), v1)
+    end = jnp.vectorize(end_temperature)(t1, v1, ratio)
+    _check_end_state(model, (p1, t1, ratio), end)
+    return end
+
+
+def _model_range(model: GasModel) -> str:
+    """The end states `isentrope` accepts for the model, in words."""
+    limits = []
+    if model.has_energy_equation:
+        limits.append(f"T in [{TEMPERATURE_RANGE[0]:g}, {TEMPERATURE_RANGE[1]:g}] K")
+    if model.is_real_gas:
+        limits.append(f"P up to {_span.MAXIMUM_PRESSURE:g} Pa (the reference equation's range)")
+    return " and ".join(limits) if limits else "finite"
+
+
+def _refuse_volume_ratio(model: GasModel, start, bad, ends) -> None:
+    """Raise `ValueError` naming `volume_ratio` at the first offending entry (`bad`) of `start` = (P1, T1, ratio);
+    `ends(i)` says where that compression ends."""
+    if not np.any(bad):
+        return
+    p1, t1, ratio = start
+    i = np.flatnonzero(bad)[0]
+    raise ValueError(
+        f"volume_ratio = {float(ratio.flat[i])!r} (dimensionless) is outside the allowed range of the {model.name!r} "
+        f"compression from P1 = {float(p1.flat[i]):g} Pa, T1 = {float(t1.flat[i]):g} K: it ends {ends(i)}, and the end "
+        f"state must stay in the gas model's range ({_model_range(model)}); a smaller ratio keeps it there"
+    )
+
+
+@jax.jit
+def _entropy_bracket(model: GasModel, t1, v1, ratio):
+    """s(T1, v1), and s(T_min, v2), s(T_max, v2) at the end volume v2 = v1/ratio, J/(kg K) (jitted: one compilation
+    instead of dozens of eager ones)."""
+    eos = model._law.eos
+    v2 = v1 / ratio
+    low, high = (eos.entropy(model, jnp.full_like(t1, t), v2) for t in TEMPERATURE_RANGE)
+    return eos.entropy(model, t1, v1), low, high
+
+
+def _check_end_temperature(model: GasModel, start, v1) -> None:
+    """Refuse a concrete compression of a model with an energy equation whose end temperature leaves
+    `TEMPERATURE_RANGE`, before the Newton solve: s(T, v2) increases with T (ds/dT = c_v/T > 0 inside the range),
+    so the root T2 of s(T2, v2) = s(T1, v1) lies in [T_min, T_max] exactly when s(T_min, v2) <= s1 <= s(T_max, v2).
+    Above T_max the ideal-gas heat capacity correlation turns negative, s(T, v2) stops increasing, a strong
+    compression has no root, and Newton's method gives NaN."""
+    if not is_concrete((start, v1)):
+        return
+    p1, t1, ratio, v1 = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=float) for x in (*start, v1)))
+    s1, low, high = (np.asarray(s) for s in _entropy_bracket(model, t1, v1, ratio))
+    above, below = ~(high >= s1), ~(low <= s1)  # NaN counts as outside
+    _refuse_volume_ratio(
+        model,
+        tuple(np.asarray(x) for x in (p1, t1, ratio)),
+        above | below,
+        lambda i: f"{'above' if above.flat[i] else 'below'} {TEMPERATURE_RANGE[1 if above.flat[i] else 0]:g} K",
+    )
+
+
+def _check_end_state(model: GasModel, start, end) -> None:
+    """Raise `ValueError` naming `volume_ratio` when a concrete `isentrope` ends outside the model's range."""
+    if not is_concrete((start, end)):
+        return
+    p1, t1, ratio, p2, t2 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (*start, *end)))
+    bad = ~(np.isfinite(p2) & np.isfinite(t2))
+    if model.has_energy_equation:
+        bad |= (t2 < TEMPERATURE_RANGE[0]) | (t2 > TEMPERATURE_RANGE[1])
+    if model.is_real_gas:
+        bad |= p2 > _span.MAXIMUM_PRESSURE
+    _refuse_volume_ratio(
+        model,
+        (p1, t1, ratio),
+        bad,
+        lambda i: f"at T2 = {float(t2.flat[i]):.6g} K, P2 = {float(p2.flat[i]):.6g} Pa",
+    )
 
 
 __all__ = [

@@ -42,6 +42,7 @@ MOLAR_MASS = 28.01348e-3  # kg/mol
 GAS_CONSTANT = MOLAR_GAS_CONSTANT / MOLAR_MASS  # J/(kg K), 296.8039
 CRITICAL_TEMPERATURE = 126.192  # K (the reducing temperature)
 CRITICAL_DENSITY = 11183.9 * MOLAR_MASS  # kg/m^3 (11.1839 mol/dm^3, the reducing density)
+MAXIMUM_PRESSURE = 2200e6  # Pa, the top of the equation's range (Span et al. 2000)
 
 # Ideal-gas part: alpha0 = ln(delta) + a1 + a2 tau + 2.5 ln(tau) + sum n tau^t + a7 ln(1 - exp(-theta tau))
 _LEAD = (-12.76952708, -0.00784163)  # a1, a2

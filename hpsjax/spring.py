@@ -81,7 +81,7 @@ class GasSpring:
     def check_stroke(self, displacement) -> None:
         """Raise `ValueError` for a concrete compression x (m) at or beyond the whole gas volume, A x >= V_s: the
         gas would be used up (zero or negative volume), no state of the spring."""
-        if not is_concrete(displacement):
+        if not is_concrete((self, displacement)):
             return
         x = np.asarray(displacement, dtype=float)
         limit = float(self.static_volume) / float(self.piston_area)
@@ -133,7 +133,24 @@ def _force(spring: GasSpring, pressure):
     return (pressure - spring.atmospheric_pressure) * spring.piston_area
 
 
-@jax.jit
+def _checked(core):
+    """A characteristic F(spring, x, ...): the jitted `core` behind a Python wrapper that first checks concrete
+    input (the spring's type, and a compression within the gas volume, `GasSpring.check_stroke`), which the
+    jitted function cannot (its arguments are tracers there). Under an outer `jit`, `grad` or `vmap` the check is
+    skipped and the core runs as before."""
+
+    @functools.wraps(core)
+    def characteristic(spring, displacement, *args, **kwargs):
+        if not isinstance(spring, GasSpring):
+            raise TypeError(f"spring = {spring!r:.60} is not an hpsjax.spring.GasSpring")
+        spring.check_stroke(displacement)
+        return jitted(spring, displacement, *args, **kwargs)
+
+    jitted = jax.jit(core)
+    return characteristic
+
+
+@_checked
 def isothermal_force(spring: GasSpring, displacement):
     """Strut force at T = T_a with the spring's equation of state (ideal gas or BWR), N.
 
@@ -141,15 +158,15 @@ def isothermal_force(spring: GasSpring, displacement):
 
     Args:
         spring: the gas spring.
-        displacement: compression x from the static position, m (any shape).
+        displacement: compression x from the static position, m (any shape); a concrete x at or beyond the whole
+            gas volume, A x >= V_s, is refused (`GasSpring.check_stroke`).
     """
-    spring.check_stroke(displacement)
     x = jnp.asarray(displacement, dtype=float)
     T = spring.gas.ambient_temperature
     return _force(spring, spring.gas.pressure(spring.charge_mass(), spring.gas_volume(x), T))
 
 
-@jax.jit
+@_checked
 def polytropic_force(spring: GasSpring, displacement, exponent):
     """Force of the ideal-gas polytrope P V^n = P_s V_s^n from the static state, N.
 
@@ -196,7 +213,7 @@ def isentropic_temperature(
     return jax.lax.fori_loop(0, iterations, newton, T1 * (v1 / v) ** 0.4)
 
 
-@jax.jit
+@_checked
 def adiabatic_force(spring: GasSpring, displacement):
     """Reversible adiabatic strut force from the static state at T_a, N.
 

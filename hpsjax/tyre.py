@@ -72,7 +72,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_positive, check_range, is_concrete
+from hpsjax._checks import check_broadcast, check_positive, check_range, is_concrete
 
 
 # ----- the Defender 110 tyre ----------------------------------------------------------------------------
@@ -170,6 +170,16 @@ class MagicFormulaTyre:
     def replace(self, **changes) -> MagicFormulaTyre:
         return dataclasses.replace(self, **changes)
 
+    def _check_arguments(self, **arguments) -> None:
+        """`validate()` the coefficients (their concrete values; a tyre used directly, outside a `FullVehicle`, is
+        checked here, so that PKY2 = 0 or FNOMIN = 0 is refused instead of giving NaN forces), then each concrete
+        argument (name=(value, unit)): a finite real number or array of them (`TypeError` for text), and all of
+        them broadcasting together."""
+        self.validate()
+        for name, (value, unit) in arguments.items():
+            check_range(name, value, unit)
+        check_broadcast(**{name: value for name, (value, _) in arguments.items()})
+
     # ----- the Magic Formula ------------------------------------------------------------------------------
     def _coefficients(self, vertical_load, camber_angle):
         """B_y, C_y, D_y, E-factor pieces, S_Hy, S_Vy at a load (already clamped to >= 0) and camber."""
@@ -203,7 +213,16 @@ class MagicFormulaTyre:
 
         Returns:
             F_y in N, the broadcast shape of the arguments.
+
+        Raises:
+            ValueError, TypeError: for concrete values, coefficients outside the model's domain (`validate`), an
+                argument that is not a finite real number (text is a `TypeError`), or shapes that do not broadcast.
         """
+        self._check_arguments(
+            slip_angle_rad=(slip_angle_rad, "rad"),
+            vertical_load_N=(vertical_load_N, "N"),
+            camber_angle_rad=(camber_angle_rad, "rad"),
+        )
         alpha_iso = -jnp.asarray(slip_angle_rad, dtype=float)
         load = jnp.asarray(vertical_load_N, dtype=float)
         in_contact = load > 0.0
@@ -233,6 +252,7 @@ class MagicFormulaTyre:
         Returns:
             C_α in N/rad.
         """
+        self._check_arguments(vertical_load_N=(vertical_load_N, "N"), camber_angle_rad=(camber_angle_rad, "rad"))
         load = jnp.asarray(vertical_load_N, dtype=float)
         in_contact = load > 0.0
         load = jnp.where(in_contact, load, 0.0)
@@ -249,6 +269,7 @@ class MagicFormulaTyre:
 
     def peak_force(self, vertical_load_N, camber_angle_rad=0.0):
         """Peak of the Magic Formula curve above its vertical shift, D_y = μ_y F_z, in N (0 for F_z <= 0)."""
+        self._check_arguments(vertical_load_N=(vertical_load_N, "N"), camber_angle_rad=(camber_angle_rad, "rad"))
         load = jnp.asarray(vertical_load_N, dtype=float)
         in_contact = load > 0.0
         load = jnp.where(in_contact, load, 0.0)
@@ -281,6 +302,8 @@ def slip_angle_rate(slip_angle, lateral_slip_velocity, forward_speed, relaxation
     Returns:
         dα/dt in rad/s.
     """
+    # sigma = 0 would give an infinite rate (inf or NaN): refused when concrete
+    check_positive("relaxation_length", relaxation_length, "m")
     speed = jnp.asarray(forward_speed, dtype=float)
     return speed / relaxation_length * (kinematic_slip_angle(lateral_slip_velocity, speed) - slip_angle)
 
@@ -357,6 +380,10 @@ _LENGTH_UNITS = {
 }
 _FORCE_UNITS = {"newton": 1.0, "n": 1.0, "kilonewton": 1e3, "kn": 1e3}
 _ANGLE_UNITS = ("radian", "radians", "rad")
+#: Generous bounds on a road vehicle tyre's nominal load (N) and unloaded radius (m), after the [UNITS] conversion:
+#: outside them the file's FORCE or LENGTH unit most likely does not match its numbers (a warning, not an error).
+_PLAUSIBLE_NOMINAL_LOAD = (100.0, 1e6)  # N
+_PLAUSIBLE_UNLOADED_RADIUS = (0.05, 5.0)  # m
 
 _SECTION_LINE = re.compile(r"^\[\s*([A-Za-z0-9_]+)\s*\]\s*(?:[$!].*)?$")
 _KEY_LINE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*)$")
@@ -475,13 +502,31 @@ def _unit_factor(file: str, entries: dict[str, _Entry], key: str, table: dict[st
     raise ValueError(f"{file}, line {entry.line}, key {key}: unit {entry.text!r} is not supported (allowed: {allowed})")
 
 
+def _warn_implausible(file, entries, key, value, unit_key, factor, si_unit, bounds) -> None:
+    """Warn when a converted FNOMIN or UNLOADED_RADIUS is implausible for a road vehicle tyre: the [UNITS] entry
+    `unit_key` most likely does not match the file's numbers."""
+    converted = value * factor
+    low, high = bounds
+    if not converted > 0.0 or low <= converted <= high:
+        return  # in the plausible range, or refused elsewhere (FNOMIN <= 0 by validate)
+    unit = entries[unit_key].text if unit_key in entries else "not given (SI)"
+    warnings.warn(
+        f"{file}, line {entries[key].line}: {key} = {value!r} with [UNITS] {unit_key} = {unit!r} is "
+        f"{converted:g} {si_unit}, implausible for a road vehicle tyre (expected {low:g} to {high:g} {si_unit}): "
+        f"check that {unit_key} matches the file's numbers",
+        stacklevel=3,
+    )
+
+
 def read_tir(path: str | os.PathLike, *, relaxation_length: float | None = None) -> MagicFormulaTyre:
     """Read the lateral pure-slip Magic Formula of a `.tir` tyre property file (MF 5.2 / PAC2002 subset).
 
     Format (the TYDEX / MF-Tyre property file of Adams, Chrono and MATLAB): `[SECTION]` headers, `KEY = value`
     lines with an optional `$comment`, quoted strings, comment lines starting with `$` or `!`. Read:
 
-    - [UNITS] LENGTH (meter, mm, cm), FORCE (newton, kN), ANGLE (radian only);
+    - [UNITS] LENGTH (meter, mm, cm), FORCE (newton, kN), ANGLE (radian only); a warning when the converted FNOMIN
+      (outside 100 N to 1e6 N) or UNLOADED_RADIUS (outside 0.05 m to 5 m) is implausible for a road vehicle tyre,
+      the sign of a unit that does not match the numbers;
     - [VERTICAL] FNOMIN (required);
     - [DIMENSION] UNLOADED_RADIUS (for the relaxation length);
     - [LATERAL_COEFFICIENTS] PCY1, PDY1, PEY1, PKY1, PKY2 (required), PDY2, PDY3, PEY2..PEY4, PKY3, PHY1..PHY3,
@@ -508,6 +553,8 @@ def read_tir(path: str | os.PathLike, *, relaxation_length: float | None = None)
             missing required coefficient, a non-numeric value, an unsupported unit, or coefficients outside
             the model's domain.
     """
+    if relaxation_length is not None:
+        check_positive("relaxation_length", relaxation_length, "m", shape=())
     file = str(path)
     entries = _parse_tir(file)
     length = _unit_factor(file, entries, "LENGTH", _LENGTH_UNITS)
@@ -529,6 +576,16 @@ def read_tir(path: str | os.PathLike, *, relaxation_length: float | None = None)
     coefficients = {key: number(key) for key in _REQUIRED_LATERAL}
     coefficients.update({key: number(key, 0.0) for key in _OPTIONAL_LATERAL})
     nominal = number("FNOMIN") * force
+    _warn_implausible(file, entries, "FNOMIN", number("FNOMIN"), "FORCE", force, "N", _PLAUSIBLE_NOMINAL_LOAD)
+    if "UNLOADED_RADIUS" in entries:
+        try:  # read for the relaxation length only: malformed, it is reported there (if it is needed)
+            unloaded_radius = number("UNLOADED_RADIUS")
+        except ValueError:
+            unloaded_radius = None
+        if unloaded_radius is not None:
+            _warn_implausible(
+                file, entries, "UNLOADED_RADIUS", unloaded_radius, "LENGTH", length, "m", _PLAUSIBLE_UNLOADED_RADIUS
+            )
     for key, neutral in _UNMODELLED_LATERAL.items():
         if key in entries and number(key) != neutral:
             warnings.warn(

@@ -463,3 +463,47 @@ def test_reference_bad_input_raises_named_value_error():
         gas.reference_cv(300.0, 0.0)
     with pytest.raises(ValueError, match=r"pressure = nan Pa"):
         gas.reference_specific_volume(300.0, float("nan"))
+
+
+@pytest.mark.parametrize("name", gas.GAS_MODELS)
+def test_gas_model_refuses_a_non_positive_mass(name):
+    # a negative mass gave a (negative) pressure
+    model = gas.GasModel(name)
+    for mass in (-0.01, 0.0):
+        with pytest.raises(ValueError, match=rf"mass = {mass!r} kg is outside the allowed range \(0, inf\) kg"):
+            model.pressure(mass, 1e-3, 300.0)
+    with pytest.raises(ValueError, match=r"volume = -0.001 m\^3 is outside the allowed range \(0, inf\) m\^3"):
+        model.pressure_and_heating(0.01, -1e-3, 300.0)
+    with pytest.raises(TypeError, match=r"mass = '0.01' is not a number"):
+        model.stored_energy("0.01", 1e-3, 300.0)
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (
+            lambda: gas.GasModel("reference-ee").pressure(np.full(2, 0.01), np.full(3, 1e-3), 300.0),
+            r"mass of shape \(2,\), volume of shape \(3,\) and temperature of shape \(\) do not broadcast",
+        ),
+        (
+            lambda: gas.GasModel("reference").pressure(0.01, np.full(3, 1e-3), np.full(2, 300.0)),
+            r"volume of shape \(3,\) and temperature of shape \(2,\) do not broadcast",
+        ),
+        (
+            lambda: gas.GasModel("bwr").charge_mass(np.full(2, 3e6), np.full(3, 1e-3)),
+            r"static_pressure of shape \(2,\) and static_volume of shape \(3,\) do not broadcast",
+        ),
+        (
+            lambda: gas.GasModel("reference-ee").specific_volume(np.full(2, 3e6), np.full(3, 300.0)),
+            r"pressure of shape \(2,\) and temperature of shape \(3,\) do not broadcast",
+        ),
+        (
+            lambda: gas.GasModel("reference-ee").eos_pressure(np.full(2, 300.0), np.full(3, 5e-3)),
+            r"temperature of shape \(2,\) and specific_volume of shape \(3,\) do not broadcast",
+        ),
+    ],
+    ids=["pressure", "isothermal-pressure", "charge_mass", "specific_volume", "eos_pressure"],
+)
+def test_gas_model_shapes_must_broadcast(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()

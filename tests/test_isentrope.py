@@ -79,3 +79,34 @@ def test_isentrope_rejects_bad_input():
         isentrope(GasModel(), P1, T1, -1.0)
     with pytest.raises(ValueError, match="pressure"):
         isentrope(GasModel(), 0.0, T1, 2.0)
+
+
+def test_isentrope_shapes_must_broadcast():
+    with pytest.raises(
+        ValueError, match=r"pressure of shape \(2,\), temperature of shape \(\) and volume_ratio of shape"
+    ):
+        isentrope(GasModel("bwr-ee"), np.full(2, P1), T1, np.full(3, 2.0))
+
+
+@pytest.mark.parametrize(
+    ("name", "p1", "ratio", "ends"),
+    [
+        # past 2000 K the ideal-gas heat capacity correlation (every model's c_v0) turns negative: s(T, v2) is no
+        # longer monotone in T, s(T2, v2) = s1 has no root, and Newton's method gave NaN (ideal-ee from 3 MPa at a
+        # ratio of 1e4, bwr-ee from 8 MPa at 30); the refusal comes before the solve
+        ("ideal-ee", 3e6, np.array([2.0, 1e4]), "ends above 2000 K"),
+        ("bwr-ee", P1, 30.0, "ends above 2000 K"),
+        # the isothermal real gas stays finite, but far beyond the reference equation's 2200 MPa
+        ("bwr", 3.1e6, 100.0, "ends at T2 = 293.15 K, P2 = 1.93636e+12 Pa"),
+    ],
+)
+def test_isentrope_beyond_the_models_range_is_refused(name, p1, ratio, ends):
+    offending = float(np.max(ratio))
+    with pytest.raises(
+        ValueError, match=rf"volume_ratio = {offending!r} \(dimensionless\) is outside the allowed"
+    ) as error:
+        isentrope(GasModel(name), p1, T1, ratio)
+    message = str(error.value)
+    assert ends in message
+    assert ("T in [60, 2000] K" in message) == name.endswith("-ee")
+    assert ("P up to 2.2e+09 Pa" in message) == name.startswith("bwr")

@@ -156,3 +156,22 @@ def test_steps_per_cycle_and_errors():
         sp.gas_spring_for_load(-1.0)
     with pytest.raises(ValueError, match="static_volume"):
         make().replace(static_volume=-1.0).validate()
+
+
+@pytest.mark.parametrize(
+    "force",
+    [sp.isothermal_force, sp.adiabatic_force, lambda s, x: sp.polytropic_force(s, x, 1.4)],
+    ids=["isothermal", "adiabatic", "polytropic"],
+)
+def test_characteristics_refuse_a_stroke_beyond_the_gas_volume(force):
+    # the jitted characteristic could not run the stroke check: beyond V_s/A = 0.2037 m it gave a negative force
+    s = make("ideal-ee")
+    with pytest.raises(
+        ValueError, match=r"displacement = 0.3 m is outside the allowed range \(-inf, V_s/A = 0.2037\) m"
+    ):
+        force(s, np.array([0.05, 0.3]))
+    with pytest.raises(TypeError, match=r"spring = 'a spring' is not an hpsjax.spring.GasSpring"):
+        force("a spring", 0.05)
+    # traced (tangent_stiffness is jitted; a gradient with respect to the spring), the check is skipped
+    assert float(sp.tangent_stiffness(force, s, 0.05)) > 0.0
+    assert float(jax.grad(lambda p: force(s.replace(static_pressure=p), 0.05))(PRESSURE)) > 0.0

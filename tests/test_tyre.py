@@ -3,6 +3,7 @@
 import dataclasses
 import math
 import re
+import warnings
 from pathlib import Path
 
 import jax
@@ -381,3 +382,81 @@ def test_mf6_terms_warn(tmp_path):
     file.write_text(SAMPLE_TIR + "PKY4 = 1.9\nPKY5 = 0.0\n")
     with pytest.warns(UserWarning, match="PKY4 = 1.9 is an MF 6.x term"):
         read_tir(file)
+
+
+# ----- bad input: the tyre used directly, outside a FullVehicle ---------------------------------------------
+
+
+def test_lateral_force_refuses_text_as_a_load():
+    with pytest.raises(TypeError, match=r"vertical_load_N = '5000' is not a number: expected a value in .* N"):
+        default_tyre().lateral_force(0.05, "5000")
+
+
+@pytest.mark.parametrize(("change", "name"), [({"PKY2": 0.0}, "PKY2 = 0.0"), ({"FNOMIN": 0.0}, "FNOMIN = 0.0 N")])
+@pytest.mark.parametrize("method", ["lateral_force", "cornering_stiffness", "peak_force"])
+def test_methods_validate_a_concrete_tyre(change, name, method):
+    # these coefficients gave NaN forces (or a wrong peak) when the tyre was used directly
+    tyre = default_tyre().replace(**change)
+    arguments = (0.05, 5000.0) if method == "lateral_force" else (5000.0,)
+    with pytest.raises(ValueError, match=re.escape(name) + r".* is outside the allowed range \(0, inf\)"):
+        getattr(tyre, method)(*arguments)
+    # a traced tyre is not checked (jit, vmap, grad), and a valid one gives the same force under jit
+    np.testing.assert_allclose(
+        jax.jit(lambda t: t.lateral_force(0.05, 5000.0))(default_tyre()),
+        default_tyre().lateral_force(0.05, 5000.0),
+        rtol=1e-14,
+    )
+
+
+def test_lateral_force_shapes_must_broadcast():
+    with pytest.raises(ValueError, match=r"slip_angle_rad of shape \(2,\), vertical_load_N of shape \(3,\) and"):
+        default_tyre().lateral_force(np.full(2, 0.05), np.full(3, 5000.0))
+    with pytest.raises(ValueError, match=r"vertical_load_N of shape \(3,\) and camber_angle_rad of shape \(2,\)"):
+        default_tyre().cornering_stiffness(np.full(3, 5000.0), np.zeros(2))
+
+
+@pytest.mark.parametrize("sigma", [0.0, -0.5])
+def test_slip_angle_rate_refuses_a_non_positive_relaxation_length(sigma):
+    with pytest.raises(ValueError, match=rf"relaxation_length = {sigma!r} m is outside the allowed range \(0, inf\) m"):
+        slip_angle_rate(0.1, -1.0, 10.0, sigma)
+    # traced, it is not checked
+    assert np.isfinite(float(jax.jit(slip_angle_rate)(0.1, -1.0, 10.0, 0.5)))
+
+
+def test_read_tir_refuses_text_as_a_relaxation_length(tmp_path):
+    file = tmp_path / "sample.tir"
+    file.write_text(SAMPLE_TIR)
+    with pytest.raises(TypeError, match=r"relaxation_length = '0.3' is not a number: expected a value in \(0, inf\) m"):
+        read_tir(file, relaxation_length="0.3")
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "match"),
+    [
+        (
+            "FORCE                    ='newton'",
+            "FORCE = 'kN'",
+            r"line 26: FNOMIN = 5000.0 with \[UNITS\] FORCE = 'kN' is 5e\+06 N",
+        ),
+        (
+            "LENGTH                   ='meter'",
+            "LENGTH = 'mm'",
+            r"line 18: UNLOADED_RADIUS = 0.4 with \[UNITS\] LENGTH = 'mm' is 0.0004 m",
+        ),
+    ],
+    ids=["force-kN", "length-mm"],
+)
+def test_tir_units_that_do_not_match_the_numbers_warn(tmp_path, old, new, match):
+    file = tmp_path / "units.tir"
+    file.write_text(_replace(SAMPLE_TIR, old, new))
+    with pytest.warns(UserWarning, match=match + r", implausible for a road vehicle tyre"):
+        read_tir(file)
+
+
+def test_tir_units_that_match_the_numbers_do_not_warn(tmp_path):
+    file = tmp_path / "kN.tir"
+    text = _replace(SAMPLE_TIR, "FORCE                    ='newton'", "FORCE = 'kilonewton'")
+    file.write_text(_replace(text, "FNOMIN                   = 5000 ", "FNOMIN = 5.0 "))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert read_tir(file).FNOMIN == pytest.approx(6000.0)
