@@ -109,12 +109,23 @@ def _check_temperature(T) -> None:
 
 
 def _check_supercritical(T) -> None:
-    """The charge's Newton solves P(T, v) = P for v: unique above the critical temperature 126.192 K."""
-    check_range("temperature", T, "K", lower=_span.CRITICAL_TEMPERATURE, upper=TEMPERATURE_RANGE[1])
+    """The real gases' states: above nitrogen's critical temperature 126.192 K. Below it the equations of state
+    hold liquid and two-phase states too, where they give negative or absurd pressures (BWR -31 MPa at 65 K and
+    0.002 m^3/kg, the reference equation 87 GPa at 100 K and 0.004 m^3/kg: inside the saturation dome), and the
+    charge's Newton solve P(T, v) = P for v has more than one root; a gas spring's nitrogen is never that cold."""
+    try:
+        check_range("temperature", T, "K", lower=_span.CRITICAL_TEMPERATURE, upper=TEMPERATURE_RANGE[1])
+    except ValueError as error:
+        raise ValueError(
+            f"{error} (the real-gas equations of state are used above nitrogen's critical temperature only: below "
+            "it nitrogen can be liquid or two-phase)"
+        ) from None
 
 
-def _check_state(T, v) -> None:
-    _check_temperature(T)
+def _check_state(T, v, *, real_gas: bool = False) -> None:
+    """A concrete state (T in K, v in m^3/kg): T in `TEMPERATURE_RANGE` (above the critical temperature for the
+    real gases, `_check_supercritical`), v > 0, shapes that broadcast."""
+    (_check_supercritical if real_gas else _check_temperature)(T)
     check_positive("specific_volume", v, "m^3/kg")
     check_broadcast(temperature=T, specific_volume=v)
 
@@ -224,7 +235,7 @@ def helmholtz_energy(T, v, constants: BWRConstants = DEFAULT_BWR):
         v: specific volume, m^3/kg.
         constants: BWR constant set.
     """
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     T, v = jnp.asarray(T), jnp.asarray(v)
     return _ideal_helmholtz(T, v) + _residual_helmholtz(T, v, constants)
 
@@ -313,7 +324,7 @@ def bwr_pressure(T, v, constants: BWRConstants = DEFAULT_BWR):
         v: specific volume, m^3/kg (broadcasts with T).
         constants: BWR constant set (default `DEFAULT_BWR`).
     """
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _bwr_pressure(jnp.asarray(T), jnp.asarray(v), constants)
 
 
@@ -322,7 +333,7 @@ def bwr_dpdt(T, v, constants: BWRConstants = DEFAULT_BWR):
 
     (dP/dT)_v = R/v + [(B0 R + 2 C0/T^3) rho^2 + b R rho^3 - 2 c rho^3 (1 + gamma rho^2) exp(-gamma rho^2)/T^3]
     """
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _bwr_dpdt(jnp.asarray(T), jnp.asarray(v), constants)
 
 
@@ -331,14 +342,14 @@ def bwr_cv(T, v, constants: BWRConstants = DEFAULT_BWR):
 
     c_v = c_v0(T) + (6/T^3) [C0 rho - (c/gamma)(1 - (1 + gamma rho^2/2) exp(-gamma rho^2))]   (molar, then /M)
     """
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     T, v = jnp.asarray(T), jnp.asarray(v)
     return ideal_cv(T) + _bwr_cv_residual(T, v, constants)
 
 
 def bwr_internal_energy(T, v, constants: BWRConstants = DEFAULT_BWR):
     """Specific internal energy u = a - T (da/dT)_v of BWR nitrogen, J/kg (arbitrary reference)."""
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     T, v = jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float)
 
     def a(t):
@@ -408,19 +419,19 @@ def reference_pressure(T, v):
         T: temperature, K.
         v: specific volume, m^3/kg (broadcasts with T).
     """
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._pressure(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
 def reference_dpdt(T, v):
     """(dP/dT)_v of reference nitrogen (Span et al. 2000), Pa/K: rho R (1 + delta alphar_d - delta tau alphar_dt)."""
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._dpdt(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
 def reference_cv(T, v):
     """Isochoric heat capacity of reference nitrogen (Span et al. 2000), J/(kg K): -R tau^2 (alpha0_tt + alphar_tt)."""
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._cv(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
@@ -437,7 +448,7 @@ def reference_properties(T, v) -> dict:
         `helmholtz_energy` (J/kg); u, s and a on the reference state of Span et al. (2000), the same as
         CoolProp's default.
     """
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._all(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
@@ -453,19 +464,19 @@ def reference_speed_of_sound(T, v):
 
 def reference_entropy(T, v):
     """Specific entropy of reference nitrogen (Span et al. 2000), J/(kg K): s = R (tau alpha_t - alpha)."""
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._entropy(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
 def reference_internal_energy(T, v):
     """Specific internal energy of reference nitrogen (Span et al. 2000), J/kg: u = R T tau alpha_t."""
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._internal_energy(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
 def reference_helmholtz_energy(T, v):
     """Specific Helmholtz energy of reference nitrogen (Span et al. 2000), a = R T (alpha0 + alphar), J/kg."""
-    _check_state(T, v)
+    _check_state(T, v, real_gas=True)
     return _span._helmholtz(jnp.asarray(T, dtype=float), jnp.asarray(v, dtype=float))
 
 
@@ -738,12 +749,13 @@ class GasModel:
 
     def _check_charge(self, mass, volume, temperature, **others) -> None:
         """Refuse a concrete gas state outside the model's domain, before any computation: mass m (kg) and volume
-        V (m^3) > 0, T (K) in `TEMPERATURE_RANGE` (not for the isothermal models, which hold T at T_a), and
-        arguments that broadcast together (`others`: more arrays by name)."""
+        V (m^3) > 0, T (K) in `TEMPERATURE_RANGE`, above the critical temperature for the real gases (not for the
+        isothermal models, which hold T at T_a), and arguments that broadcast together (`others`: more arrays by
+        name)."""
         check_positive("mass", mass, "kg")
         check_positive("volume", volume, "m^3")
         if not self.is_isothermal:
-            _check_temperature(temperature)
+            (_check_supercritical if self.is_real_gas else _check_temperature)(temperature)
         check_broadcast(mass=mass, volume=volume, temperature=temperature, **others)
 
     @property
@@ -798,7 +810,7 @@ class GasModel:
     def heating_rate(self, temperature):
         """The wall heat term of the energy equation, (T_a - T)/tau, K/s (0 without the energy equation)."""
         if not self.is_isothermal:
-            _check_temperature(temperature)
+            (_check_supercritical if self.is_real_gas else _check_temperature)(temperature)
         return self._law.process.heating_rate(self, temperature)
 
     def heat_flow(self, mass, volume, temperature):
@@ -842,14 +854,14 @@ class GasModel:
     def eos_pressure(self, temperature, specific_volume):
         """Pressure of the model's equation of state at (T, v), Pa, whatever its thermal process (the isothermal
         models' `pressure` holds T at T_a; this does not)."""
-        _check_state(temperature, specific_volume)
+        _check_state(temperature, specific_volume, real_gas=self.is_real_gas)
         return self._law.eos.pressure(
             self, jnp.asarray(temperature, dtype=float), jnp.asarray(specific_volume, dtype=float)
         )
 
     def specific_entropy(self, temperature, specific_volume):
         """Specific entropy s(T, v) = -(da/dT)_v of the model's equation of state, J/(kg K) (arbitrary reference)."""
-        _check_state(temperature, specific_volume)
+        _check_state(temperature, specific_volume, real_gas=self.is_real_gas)
         return self._law.eos.entropy(
             self, jnp.asarray(temperature, dtype=float), jnp.asarray(specific_volume, dtype=float)
         )
@@ -865,7 +877,7 @@ class GasModel:
             new_specific_volume: v, m^3/kg (broadcasts).
             iterations: Newton steps (12 converge to rounding over the strut's envelope).
         """
-        _check_state(temperature, specific_volume)
+        _check_state(temperature, specific_volume, real_gas=self.is_real_gas)
         check_positive("new_specific_volume", new_specific_volume, "m^3/kg")
         check_broadcast(
             temperature=temperature, specific_volume=specific_volume, new_specific_volume=new_specific_volume
@@ -884,7 +896,7 @@ class GasModel:
     def heat_capacity_ratio(self, temperature, specific_volume):
         """gamma = c_p/c_v of the model's equation of state at (T, v): c_p = c_v + T (dP/dT)_v^2/(-(dP/dv)_T),
         with (dP/dv)_T by forward-mode differentiation of the pressure (c_p0/c_v0 for the ideal gas)."""
-        _check_state(temperature, specific_volume)
+        _check_state(temperature, specific_volume, real_gas=self.is_real_gas)
         eos = self._law.eos
         T = jnp.asarray(temperature, dtype=float)
         v = jnp.broadcast_to(jnp.asarray(specific_volume, dtype=float), jnp.shape(T + specific_volume))
@@ -987,10 +999,17 @@ def _model_range(model: GasModel) -> str:
     """The end states `isentrope` accepts for the model, in words."""
     limits = []
     if model.has_energy_equation:
-        limits.append(f"T in [{TEMPERATURE_RANGE[0]:g}, {TEMPERATURE_RANGE[1]:g}] K")
+        low, high = _temperature_range(model)
+        limits.append(f"T in [{low:g}, {high:g}] K")
     if model.is_real_gas:
         limits.append(f"P up to {_span.MAXIMUM_PRESSURE:g} Pa (the reference equation's range)")
     return " and ".join(limits) if limits else "finite"
+
+
+def _temperature_range(model: GasModel) -> tuple[float, float]:
+    """The temperatures of the model's states, K: `TEMPERATURE_RANGE`, from the critical temperature up for the
+    real gases (`_check_supercritical`)."""
+    return (_span.CRITICAL_TEMPERATURE if model.is_real_gas else TEMPERATURE_RANGE[0]), TEMPERATURE_RANGE[1]
 
 
 def _refuse_volume_ratio(model: GasModel, start, bad, ends) -> None:
@@ -1003,7 +1022,7 @@ def _refuse_volume_ratio(model: GasModel, start, bad, ends) -> None:
     raise ValueError(
         f"volume_ratio = {float(ratio.flat[i])!r} (dimensionless) is outside the allowed range of the {model.name!r} "
         f"compression from P1 = {float(p1.flat[i]):g} Pa, T1 = {float(t1.flat[i]):g} K: it ends {ends(i)}, and the end "
-        f"state must stay in the gas model's range ({_model_range(model)}); a smaller ratio keeps it there"
+        f"state must stay in the gas model's range ({_model_range(model)}); a ratio nearer 1 keeps it there"
     )
 
 
@@ -1013,16 +1032,16 @@ def _entropy_bracket(model: GasModel, t1, v1, ratio):
     instead of dozens of eager ones)."""
     eos = model._law.eos
     v2 = v1 / ratio
-    low, high = (eos.entropy(model, jnp.full_like(t1, t), v2) for t in TEMPERATURE_RANGE)
+    low, high = (eos.entropy(model, jnp.full_like(t1, t), v2) for t in _temperature_range(model))
     return eos.entropy(model, t1, v1), low, high
 
 
 def _check_end_temperature(model: GasModel, start, v1) -> None:
-    """Refuse a concrete compression of a model with an energy equation whose end temperature leaves
-    `TEMPERATURE_RANGE`, before the Newton solve: s(T, v2) increases with T (ds/dT = c_v/T > 0 inside the range),
-    so the root T2 of s(T2, v2) = s(T1, v1) lies in [T_min, T_max] exactly when s(T_min, v2) <= s1 <= s(T_max, v2).
-    Above T_max the ideal-gas heat capacity correlation turns negative, s(T, v2) stops increasing, a strong
-    compression has no root, and Newton's method gives NaN."""
+    """Refuse a concrete compression of a model with an energy equation whose end temperature leaves its
+    temperature range (`_temperature_range`), before the Newton solve: s(T, v2) increases with T (ds/dT = c_v/T > 0
+    inside the range), so the root T2 of s(T2, v2) = s(T1, v1) lies in [T_min, T_max] exactly when
+    s(T_min, v2) <= s1 <= s(T_max, v2). Above T_max the ideal-gas heat capacity correlation turns negative,
+    s(T, v2) stops increasing, a strong compression has no root, and Newton's method gives NaN."""
     if not is_concrete((start, v1)):
         return
     p1, t1, ratio, v1 = jnp.broadcast_arrays(*(jnp.asarray(x, dtype=float) for x in (*start, v1)))
@@ -1032,7 +1051,7 @@ def _check_end_temperature(model: GasModel, start, v1) -> None:
         model,
         tuple(np.asarray(x) for x in (p1, t1, ratio)),
         above | below,
-        lambda i: f"{'above' if above.flat[i] else 'below'} {TEMPERATURE_RANGE[1 if above.flat[i] else 0]:g} K",
+        lambda i: f"{'above' if above.flat[i] else 'below'} {_temperature_range(model)[1 if above.flat[i] else 0]:g} K",
     )
 
 
@@ -1043,7 +1062,8 @@ def _check_end_state(model: GasModel, start, end) -> None:
     p1, t1, ratio, p2, t2 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (*start, *end)))
     bad = ~(np.isfinite(p2) & np.isfinite(t2))
     if model.has_energy_equation:
-        bad |= (t2 < TEMPERATURE_RANGE[0]) | (t2 > TEMPERATURE_RANGE[1])
+        low, high = _temperature_range(model)
+        bad |= (t2 < low) | (t2 > high)
     if model.is_real_gas:
         bad |= p2 > _span.MAXIMUM_PRESSURE
     _refuse_volume_ratio(

@@ -213,9 +213,15 @@ def test_bwr_specific_volume_inverts_pressure():
 @pytest.mark.parametrize(
     "call, match",
     [
-        (lambda: gas.bwr_pressure(-1.0, 1e-2), r"temperature = -1.0 K .*\[60, 2000\]"),
-        # below the ideal-gas heat capacity's range BWR's pressure turns negative (-1.2e8 Pa at 10 K, 0.005 m^3/kg)
-        (lambda: gas.bwr_pressure(10.0, 0.005), r"temperature = 10.0 K is outside the allowed range \[60, 2000\] K"),
+        (lambda: gas.ideal_pressure(-1.0, 1e-2), r"temperature = -1.0 K .*\[60, 2000\]"),
+        (lambda: gas.ideal_pressure(10.0, 0.005), r"temperature = 10.0 K is outside the allowed range \[60, 2000\] K"),
+        # the real gases above the critical temperature only: BWR's pressure turns negative below it (-1.2e8 Pa at
+        # 10 K, 0.005 m^3/kg)
+        (lambda: gas.bwr_pressure(-1.0, 1e-2), r"temperature = -1.0 K .*\(126.192, 2000\]"),
+        (
+            lambda: gas.bwr_pressure(10.0, 0.005),
+            r"temperature = 10.0 K is outside the allowed range \(126.192, 2000\] K",
+        ),
         (lambda: gas.ideal_cv(1e5), r"temperature = 100000.0 K is outside the allowed range \[60, 2000\] K"),
         # the charge's Newton solve has one root only above the critical temperature
         (lambda: gas.bwr_specific_volume(20.0, 1e6), r"temperature = 20.0 K is outside the allowed range \(126.192"),
@@ -507,3 +513,25 @@ def test_gas_model_refuses_a_non_positive_mass(name):
 def test_gas_model_shapes_must_broadcast(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: gas.bwr_pressure(65.0, 0.002),  # -31 MPa: inside the saturation dome
+        lambda: gas.reference_pressure(100.0, 0.004),  # +87 GPa
+        lambda: gas.reference_properties(120.0, 0.1),
+        lambda: gas.GasModel("bwr-ee").pressure(1.0, 2e-3, 80.0),  # -18 MPa
+        lambda: gas.GasModel("reference-ee").eos_pressure(100.0, 0.01),
+        lambda: gas.GasModel("bwr-ee").heating_rate(100.0),
+    ],
+)
+def test_real_gases_refuse_states_below_the_critical_temperature(call):
+    """Below nitrogen's critical temperature (126.192 K) the real-gas equations hold liquid and two-phase states,
+    where they gave negative or absurd pressures silently; the ideal gas keeps the c_v0 correlation's 60 K."""
+    with pytest.raises(
+        ValueError, match=r"temperature = .* K is outside the allowed range \(126.192, 2000\] K .*critical"
+    ):
+        call()
+    assert float(gas.GasModel("ideal-ee").pressure(1.0, 2e-3, 80.0)) > 0.0
+    assert float(gas.bwr_pressure(130.0, 0.01)) > 0.0

@@ -108,5 +108,17 @@ def test_isentrope_beyond_the_models_range_is_refused(name, p1, ratio, ends):
         isentrope(GasModel(name), p1, T1, ratio)
     message = str(error.value)
     assert ends in message
-    assert ("T in [60, 2000] K" in message) == name.endswith("-ee")
+    # the real gases' states lie above nitrogen's critical temperature (gas._check_supercritical)
+    low = "126.192" if name.startswith("bwr") else "60"
+    assert (f"T in [{low}, 2000] K" in message) == name.endswith("-ee")
     assert ("P up to 2.2e+09 Pa" in message) == name.startswith("bwr")
+
+
+@pytest.mark.parametrize("name", ["bwr-ee", "reference-ee"])
+def test_real_gas_expansion_below_the_critical_temperature_is_refused(name):
+    """An isentropic expansion of a real gas ending below 126.192 K would end in the saturation dome, where the
+    equations of state give negative pressures; the ideal gas has no dome and goes on."""
+    with pytest.raises(ValueError, match=r"volume_ratio = 0.05 .* ends below 126.192 K"):
+        isentrope(GasModel(name), 8e6, T1, 0.05)
+    p2, t2 = isentrope(GasModel("ideal-ee"), 8e6, T1, 0.05)
+    assert 60.0 < float(t2) < 126.192 and float(p2) > 0.0
