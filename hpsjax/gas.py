@@ -959,6 +959,13 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
             strong compression has no end state: Newton's method gives NaN), P2 above the reference equation's
             2200 MPa for the real gases, or an end state that is not finite. Under `jit` these are not checked.
     """
+    return _isentrope(model, pressure, temperature, volume_ratio)
+
+
+def _isentrope(model: GasModel, pressure, temperature, volume_ratio, *, check_end: bool = True):
+    """`isentrope`; with `check_end=False` an end state beyond the model's range is returned, not refused (for a
+    penalty that must stay finite, e.g. `hpsjax.design.full_stroke_pressure` near a used-up charge, whose
+    warnings say so)."""
     if not isinstance(model, GasModel):
         raise TypeError(f'model = {model!r:.60} is not an hpsjax.gas.GasModel: expected e.g. GasModel("bwr-ee")')
     check_positive("pressure", pressure, "Pa")
@@ -969,12 +976,14 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
         t_a = jnp.broadcast_to(jnp.asarray(model.ambient_temperature, dtype=float), p1.shape)
         v2 = model.specific_volume(p1, t_a) / ratio
         end = model._law.eos.pressure(model, t_a, v2), t_a
-        _check_end_state(model, (p1, t_a, ratio), end)
+        if check_end:
+            _check_end_state(model, (p1, t_a, ratio), end)
         return end
     if not model.has_energy_equation:
         n = model.exponent()
         end = p1 * ratio**n, t1 * ratio ** (n - 1.0)
-        _check_end_state(model, (p1, t1, ratio), end)
+        if check_end:
+            _check_end_state(model, (p1, t1, ratio), end)
         return end
     check_positive("temperature", temperature, "K")
     eos = model._law.eos
@@ -989,9 +998,11 @@ def isentrope(model: GasModel, pressure, temperature, volume_ratio):
         return eos.pressure(model, t_end, v_end), t_end
 
     v1 = model.specific_volume(p1, t1)
-    _check_end_temperature(model, (p1, t1, ratio), v1)
+    if check_end:
+        _check_end_temperature(model, (p1, t1, ratio), v1)
     end = jnp.vectorize(end_temperature)(t1, v1, ratio)
-    _check_end_state(model, (p1, t1, ratio), end)
+    if check_end:
+        _check_end_state(model, (p1, t1, ratio), end)
     return end
 
 

@@ -39,6 +39,7 @@ from hpsjax.strut import (
     cylinder_pressure,
     end_stop_energy,
     end_stop_force,
+    equivalent_damping,
 )
 from hpsjax.vehicle import GRAVITY, QuarterCar, RollPlane
 
@@ -348,42 +349,141 @@ _STABILITY_FACTOR = 2.0
 # RK4's stability limits: |lambda dt| <= 2.785 on the negative real axis, <= 2 sqrt(2) = 2.83 on the imaginary axis.
 _RK4_REAL_LIMIT = 2.785
 _ADIABATIC_EXPONENT = 1.4  # the gas spring's stiffness n p A^2/V, nearly adiabatic in a fast mode
+#: valve openings outside [0, 1] by more than this are a fault (`first_fault`): a valve is closed (0) or open (1)
+VALVE_TOLERANCE = 1e-6
+
+#: the fast modes whose time-step limits `time_step_limits` gives, and what each is, for the messages
+FAST_MODES = {
+    "pressure equalisation": "the pressure equalisation between the accumulators (valve 3 and the damper branches)",
+    "thermal": "the gas-to-wall heat transfer of the -ee gas models",
+    "wheel hop": "the wheel-hop mode (tyre, end stop and gas stiffness on the unsprung mass)",
+    "wheel damping": "the wheel-hop damping mode (the strut's and the tyre's damping on the unsprung mass)",
+    "valve lag": "the valves' first-order lag (valve_time_constant)",
+}
 
 
-def _check_fast_modes(setup: Setup, dt: float) -> None:
-    """Refuse a time step beyond RK4's stability limit of the thermal mode or the unsprung (wheel hop) mode.
-
-    Thermal mode of the `-ee` gas models: dT/dt = (T_a - T)/tau, eigenvalue -1/tau, stable for dt <= 2.785 tau.
-    Wheel hop with the end stop engaged: omega^2 = (k_t + k_stop + n p A^2/V_1)/m_u (tyre, end stop and the
-    stiffest gas spring, accumulator 1 alone), refused beyond omega dt = 2 (the imaginary-axis limit is 2.83;
-    the gas stiffens in compression, as in the equalisation check below).
-    """
+def _wheel_hop_stiffness(setup: Setup):
+    """k_t + k_stop + n p A^2/V_1 (the stiffest gas spring, accumulator 1 alone), N/m (traceable)."""
     strut, vehicle, ch = setup.strut, setup.vehicle, setup.charge
-    gas = strut.gas
-    if gas.has_energy_equation:
-        tau = float(np.min(gas.thermal_time_constant))
-        if not dt <= _RK4_REAL_LIMIT * tau:
-            raise ValueError(
-                f"dt = {dt:g} s is outside the allowed range (0, {_RK4_REAL_LIMIT * tau:.3g}] s: the gas-to-wall "
-                f"heat transfer has a thermal_time_constant of {tau:.3g} s, and RK4 is unstable beyond "
-                f"{_RK4_REAL_LIMIT} times that. Reduce dt, or raise thermal_time_constant"
-            )
-    gas_stiffness = np.max(
+    gas_stiffness = jnp.max(
         polytropic_spring_rate(
-            _ADIABATIC_EXPONENT,
-            np.asarray(ch.static_pressure),
-            np.asarray(ch.static_volumes)[..., 0],
-            np.asarray(strut.piston_area),
+            _ADIABATIC_EXPONENT, ch.static_pressure, ch.static_volumes[..., 0], jnp.asarray(strut.piston_area)
         )
     )
-    stiffness = float(np.max(vehicle.tyre_stiffness) + np.max(strut.bump_stop_stiffness) + gas_stiffness)
-    omega = float(np.sqrt(stiffness / np.min(vehicle.unsprung_mass)))
-    if not omega * dt <= _STABILITY_FACTOR:
+    stop = jnp.max(jnp.asarray(strut.bump_stop_stiffness))
+    return jnp.max(jnp.asarray(vehicle.tyre_stiffness)) + stop + gas_stiffness
+
+
+def _strut_damping(setup: Setup, controlled: bool):
+    """The largest linear damping of one strut at the piston, N s/m (traceable): A^2/(G_1 + G_2) at the passive
+    valve openings, or with every valve closed (the most a controller can set: only damper 1 passes the flow);
+    the `orifice` law's incremental damping reaches twice its coefficient at high flows (the bleed path alone)."""
+    s = setup.strut
+    if s.damper_law == "orifice":
+        s = s.replace(damper_coefficients=2.0 * jnp.asarray(s.damper_coefficients, dtype=float))
+    return equivalent_damping(s, jnp.zeros(3) if controlled else s.valve_commands())
+
+
+def _wheel_damping_rate(setup: Setup, controlled: bool):
+    """The fastest decay rate of the vehicle's damping alone, 1/s (traceable): the largest eigenvalue of
+    M^-1 C with C the strut damping (`_strut_damping`, through the strut and wheel motion ratios) and the tyre
+    damping, M the body and unsprung masses. With the body much heavier than the wheel it is about
+    (r^2 c + c_t)/m_u, the wheel-hop mode in its overdamped limit (its eigenvalue -c/m on the real axis)."""
+    v = setup.vehicle
+    c = _strut_damping(setup, controlled)
+    jac, ratio = v.strut_jacobian(), v.wheel_motion_ratio()
+    w = ratio.shape[0]
+    c_tyre = jnp.broadcast_to(jnp.asarray(v.tyre_damping, dtype=float), (w,))
+    damping = jnp.block(
+        [[c * jac.T @ jac, -c * jac.T @ ratio], [-c * ratio.T @ jac, c * ratio.T @ ratio + jnp.diag(c_tyre)]]
+    )
+    mass = jnp.concatenate([v.body_mass(), jnp.broadcast_to(jnp.asarray(v.unsprung_mass, dtype=float), (w,))])
+    scale = 1.0 / jnp.sqrt(mass)
+    return jnp.max(jnp.linalg.eigvalsh(scale[:, None] * damping * scale[None, :]))
+
+
+def _mode_limits(setup: Setup, controlled: bool) -> dict:
+    """The largest stable dt of each fast mode of one axle's struts but the pressure equalisation, s (traceable).
+
+    - thermal mode of the `-ee` gas models: dT/dt = (T_a - T)/tau, eigenvalue -1/tau: dt <= 2.785 tau;
+    - wheel hop with the end stop engaged: omega^2 = (k_t + k_stop + n p A^2/V_1)/m_u, refused beyond omega dt = 2
+      (the imaginary-axis limit is 2.83; the gas stiffens in compression, as in the equalisation check);
+    - wheel damping: the real eigenvalue -lambda of the damping on the unsprung mass (`_wheel_damping_rate`):
+      dt <= 2.785/lambda;
+    - valve lag, only when a controller moves the valves (the passive strut's openings are constant): dv/dt =
+      (command - v)/tau_v: dt <= 2.785 tau_v.
+    """
+    strut, vehicle = setup.strut, setup.vehicle
+    limits = {}
+    if strut.gas.has_energy_equation:
+        limits["thermal"] = _RK4_REAL_LIMIT * jnp.min(jnp.asarray(strut.gas.thermal_time_constant))
+    omega = jnp.sqrt(_wheel_hop_stiffness(setup) / jnp.min(jnp.asarray(vehicle.unsprung_mass)))
+    limits["wheel hop"] = _STABILITY_FACTOR / omega
+    limits["wheel damping"] = _RK4_REAL_LIMIT / _wheel_damping_rate(setup, controlled)
+    if controlled:
+        limits["valve lag"] = _RK4_REAL_LIMIT * jnp.asarray(strut.valve_time_constant, dtype=float)
+    return limits
+
+
+def time_step_limits(vehicle: Vehicle, strut: Strut, *, controlled: bool = False) -> dict:
+    """The largest time step RK4 is stable at for each fast mode of a vehicle and strut, s (`FAST_MODES`' keys).
+
+    The limits `simulate` checks before it compiles, at the static state of the vehicle's actual load: the
+    pressure equalisation (dt <= 2 tau_eq, with the passive valve openings, or every valve open when
+    `controlled`), the thermal mode of the `-ee` models, the wheel hop, the wheel-hop damping and, when
+    `controlled` (a controller moves the valves), the valve lag. Traceable: vmap it over loads (the design
+    layer's `load_warnings` does, for the Monte Carlo loads that `simulate` never sees concretely).
+    """
+    setup = make_setup(vehicle, strut)
+    full = isinstance(setup, FullSetup)
+    commands = full_vehicle.passive_commands(setup) if full else strut.valve_commands()
+    worst_valves = None if controlled else jnp.broadcast_to(commands, (vehicle.n_struts, 3))
+    limits = {"pressure equalisation": _STABILITY_FACTOR * equalisation_time_constant(setup, worst_valves)}
+    for axle in full_vehicle.axle_setups(setup) if full else (setup,):
+        for name, limit in _mode_limits(axle, controlled).items():
+            limits[name] = limit if name not in limits else jnp.minimum(limits[name], limit)
+    return limits
+
+
+def _check_fast_modes(setup: Setup, dt: float, controlled: bool = False) -> None:
+    """Refuse a time step beyond RK4's stability limit of the thermal mode, the unsprung (wheel hop) mode, the
+    wheel-hop damping or (`controlled`: a controller moves the valves) the valve lag (`_mode_limits`)."""
+    strut, vehicle = setup.strut, setup.vehicle
+    limits = {name: float(limit) for name, limit in _mode_limits(setup, controlled).items()}
+    # NaN-safe comparisons: an overflowing limit is refused
+    if "thermal" in limits and not dt <= limits["thermal"]:
+        tau = float(np.min(strut.gas.thermal_time_constant))
         raise ValueError(
-            f"dt = {dt:g} s is outside the allowed range (0, {_STABILITY_FACTOR / omega:.3g}] s: the wheel-hop "
+            f"dt = {dt:g} s is outside the allowed range (0, {_RK4_REAL_LIMIT * tau:.3g}] s: the gas-to-wall "
+            f"heat transfer has a thermal_time_constant of {tau:.3g} s, and RK4 is unstable beyond "
+            f"{_RK4_REAL_LIMIT} times that. Reduce dt, or raise thermal_time_constant"
+        )
+    if not dt <= limits["wheel hop"]:
+        stiffness = float(_wheel_hop_stiffness(setup))
+        omega = _STABILITY_FACTOR / limits["wheel hop"]
+        raise ValueError(
+            f"dt = {dt:g} s is outside the allowed range (0, {limits['wheel hop']:.3g}] s: the wheel-hop "
             f"mode (tyre, end stop and gas stiffness {stiffness:.3g} N/m on the unsprung mass "
             f"{float(np.min(vehicle.unsprung_mass)):g} kg) has omega = {omega:.4g} rad/s, and RK4 is unstable beyond "
             f"omega dt = 2.8. Reduce dt"
+        )
+    if not dt <= limits["wheel damping"]:
+        c = float(_strut_damping(setup, controlled))
+        rate = _RK4_REAL_LIMIT / limits["wheel damping"]
+        setting = "with every valve closed (the most a controller can set)" if controlled else "at its valve setting"
+        raise ValueError(
+            f"dt = {dt:g} s is outside the allowed range (0, {limits['wheel damping']:.3g}] s: the wheel-hop "
+            f"damping mode (the strut's damping of {c:.4g} N s/m {setting} and the tyre damping of "
+            f"{float(np.max(vehicle.tyre_damping)):g} N s/m on the unsprung mass "
+            f"{float(np.min(vehicle.unsprung_mass)):g} kg) decays at a rate lambda = {rate:.4g} 1/s, and RK4 is "
+            f"unstable beyond lambda dt = {_RK4_REAL_LIMIT}. Reduce dt, or lower the damper coefficients"
+        )
+    if "valve lag" in limits and not dt <= limits["valve lag"]:
+        tau = float(strut.valve_time_constant)
+        raise ValueError(
+            f"dt = {dt:g} s is outside the allowed range (0, {limits['valve lag']:.3g}] s: the valves' first-order "
+            f"lag has a valve_time_constant of {tau:.3g} s, and with a controller moving the valves RK4 is "
+            f"unstable beyond {_RK4_REAL_LIMIT} times that. Reduce dt, or raise valve_time_constant"
         )
 
 
@@ -481,6 +581,13 @@ def _frozen_states(y0: VehicleState, strut: Strut, passive: bool) -> VehicleStat
     return frozen
 
 
+def saturate_commands(commands):
+    """Valve commands saturated to [0, 1] (a valve is between closed, 0, and fully open, 1), as a real valve
+    saturates a command beyond its travel. Inside [0, 1] the commands are returned unchanged, and the derivative
+    is 1 there, at exactly 0 and 1 included (common settings and design variables); 0 outside."""
+    return jnp.where(commands < 0.0, 0.0, jnp.where(commands > 1.0, 1.0, commands))
+
+
 def _step_inputs(excitation: Excitation):
     """The inputs at the start, middle and end of every step, each of shape (N, ...): scanned over as `xs`, so
     each step reads them once (the scan's slice) instead of indexing the half-step arrays per stage."""
@@ -518,7 +625,8 @@ def _simulate(
             steering_angle=out.get("steering_angle"),
             gas_pressure=out["gas_pressure"],
         )
-        commands, c_state = controller(meas, c_state, controller_params)
+        requested, c_state = controller(meas, c_state, controller_params)
+        commands = requested if controller is passive_controller else saturate_commands(requested)
         k1 = layout.pack(dy1._replace(valves=(commands - y.valves) * (1.0 / strut.valve_time_constant)))
 
         # jitted: the three stages share one trace of the right-hand side (XLA inlines the calls), which cuts the
@@ -529,7 +637,7 @@ def _simulate(
 
         y_next = rk4_step(rhs, y_t, dt, start, middle, end, k1=k1)
         saved = {name: out[name] for name in outputs} if outputs is not None else out
-        saved["commands"] = commands
+        saved["commands"] = requested  # the controller's own commands (`simulate` warns when they leave [0, 1])
         return (y_next, c_state), saved
 
     n = excitation.n_steps
@@ -616,13 +724,16 @@ _simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs", "ch
 
 
 class SimulationWarning(UserWarning):
-    """A run of `simulate` reached a state that is not physical (a non-finite value, a gas volume <= 0)."""
+    """A run of `simulate` reached a state that is not physical (a non-finite value, a gas volume <= 0, a valve
+    opening outside [0, 1], a negative absolute oil pressure: cavitation, which the model does not have) or a
+    controller asked for valve openings outside [0, 1] (saturated)."""
 
 
 def first_fault(trajectory: Trajectory) -> tuple[int, str] | None:
     """The first step at which a run is not physical, and what: a non-finite output (of those kept) or final
-    state, or a gas volume <= 0 (the charge used up: pressure and temperature are meaningless after it); `None`
-    for a sound run. Needs concrete arrays (a run outside `jit`). The step is N for the final state."""
+    state, a gas volume <= 0 (the charge used up: pressure and temperature are meaningless after it) or a valve
+    opening outside [0, 1] by more than `VALVE_TOLERANCE` (an unstable valve lag); `None` for a sound run. Needs
+    concrete arrays (a run outside `jit`). The step is N for the final state."""
     events = []  # (step index, message)
     steps = int(np.shape(trajectory.history["commands"])[-1])
     for name, values in trajectory.history.items():
@@ -635,12 +746,70 @@ def first_fault(trajectory: Trajectory) -> tuple[int, str] | None:
             if used_up.any():
                 k = int(np.argmax(used_up))
                 events.append((k, f"a gas volume reached {float(flat[:, k].min()):.3g} m^3 <= 0"))
+        if name == "valves":
+            outside = ((flat < -VALVE_TOLERANCE) | (flat > 1.0 + VALVE_TOLERANCE)).any(axis=0)
+            if outside.any():
+                k = int(np.argmax(outside))
+                events.append((k, _valve_fault(flat[:, k])))
     final = trajectory.final_state
     if not all(np.isfinite(np.asarray(leaf)).all() for leaf in final):
         events.append((steps, "non-finite final state"))
     if (np.asarray(final.gas_volume) <= 0.0).any():
         events.append((steps, f"a gas volume reached {float(np.min(final.gas_volume)):.3g} m^3 <= 0"))
+    valves = np.asarray(final.valves)
+    if ((valves < -VALVE_TOLERANCE) | (valves > 1.0 + VALVE_TOLERANCE)).any():
+        events.append((steps, _valve_fault(valves)))
     return min(events, key=lambda event: event[0]) if events else None
+
+
+def _valve_fault(openings) -> str:
+    openings = np.ravel(openings)
+    worst = openings[np.argmax(np.maximum(-openings, openings - 1.0))]
+    return f"a valve opening reached {float(worst):.3g}, outside [0, 1] (closed to fully open)"
+
+
+_WARNED = ("cylinder_pressure", "commands")
+
+
+def _strut_names(n_struts: int) -> list[str]:
+    if n_struts == 4:
+        return [f"the {corner} strut" for corner in full_vehicle.CORNERS]
+    return {1: ["the strut"], 2: ["the left strut", "the right strut"]}.get(
+        n_struts, [f"strut {i + 1}" for i in range(n_struts)]
+    )
+
+
+def _run_warnings(trajectory: Trajectory, dt: float, n_struts: int, controlled: bool, end: int | None) -> list[str]:
+    """What `simulate` warns of besides a fault (a run outside `jit`), before step `end` (the fault's; `None`: the
+    whole run): a negative absolute cylinder pressure (the oil would cavitate; the model has no cavitation) and,
+    with a controller, valve commands outside [0, 1]."""
+    h = {k: np.asarray(v, dtype=float)[..., :end] for k, v in trajectory.history.items() if k in _WARNED}
+    out = []
+    if "cylinder_pressure" in h:
+        pc = h["cylinder_pressure"].reshape(n_struts, -1)
+        negative = pc < 0.0  # NaN-safe: a non-finite run is `first_fault`'s
+        for name, p, below in zip(_strut_names(n_struts), pc, negative, strict=True):
+            if below.any():
+                k = int(np.nanargmin(p))
+                out.append(
+                    f"simulate: the oil pressure in {name}'s cylinder fell to {p[k] / 1e6:.3g} MPa absolute at "
+                    f"t = {k * dt:.4g} s (below 0 for {below.sum() * dt:.3g} s in all, from t = "
+                    f"{int(np.argmax(below)) * dt:.4g} s): the oil would cavitate, which the model does not have, "
+                    "so the strut force there is not physical (lower the rebound damping, a milder input or a higher "
+                    "static pressure)"
+                )
+    if controlled:
+        commands = h["commands"]
+        outside = (commands < -VALVE_TOLERANCE) | (commands > 1.0 + VALVE_TOLERANCE)
+        if outside.any():
+            steps = outside.reshape(-1, commands.shape[-1]).any(axis=0)
+            out.append(
+                f"simulate: the controller's valve commands ranged from {float(np.nanmin(commands)):.3g} to "
+                f"{float(np.nanmax(commands)):.3g}, outside [0, 1] (closed to fully open), from t = "
+                f"{int(np.argmax(steps)) * dt:.4g} s in {int(steps.sum())} of {steps.size} steps: they were "
+                "saturated to [0, 1]"
+            )
+    return out
 
 
 def _check_excitation_shapes(excitation: Excitation | FullExcitation, tracks: int) -> None:
@@ -845,7 +1014,7 @@ def simulate(
             tau = float(equalisation_time_constant(setup, worst_valves))
             for axle in full_vehicle.axle_setups(setup) if full else (setup,):
                 check_static_position(axle.strut, axle.charge, axle.vehicle.strut_load(axle.vehicle.sprung_mass))
-                _check_fast_modes(axle, dt)
+                _check_fast_modes(axle, dt, controlled=not passive)
         if not dt <= _STABILITY_FACTOR * tau:  # NaN-safe: an overflowing tau (tiny coefficients) is refused
             raise ValueError(
                 f"dt = {dt:g} s is outside the allowed range (0, {_STABILITY_FACTOR * tau:.3g}] s: the pressure "
@@ -871,10 +1040,14 @@ def simulate(
             warnings.warn(
                 f"simulate: {what} at t = {step * float(dt):.4g} s (step {step} of {excitation.n_steps}): the "
                 "run is not physical from there on (a gas volume <= 0 is a charge used up: larger "
-                "accumulator_volumes, a milder input; values that grow from step to step: a smaller dt)",
+                "accumulator_volumes, a milder input; values that grow from step to step or a valve opening "
+                "outside [0, 1]: a smaller dt)",
                 SimulationWarning,
                 stacklevel=2,
             )
+        end = None if fault is None else fault[0]
+        for message in _run_warnings(trajectory, float(dt), vehicle.n_struts, not passive, end):
+            warnings.warn(message, SimulationWarning, stacklevel=2)
     return trajectory
 
 
@@ -939,7 +1112,9 @@ def summary_metrics(trajectory: Trajectory, dt: float, *, window: tuple[float, f
 
 
 __all__ = [
+    "FAST_MODES",
     "METRIC_UNITS",
+    "VALVE_TOLERANCE",
     "Excitation",
     "Measurements",
     "Setup",
@@ -954,6 +1129,8 @@ __all__ = [
     "mechanical_energy",
     "output_names",
     "passive_controller",
+    "saturate_commands",
     "simulate",
     "summary_metrics",
+    "time_step_limits",
 ]

@@ -533,24 +533,6 @@ def test_static_strut_keys_are_checked(tmp_path, key, value, message):
         load_config(write(tmp_path, edited(BUMP, "strut", **{key: value})))
 
 
-def test_envelope_warnings_name_the_gas_range_and_the_small_angle_limit():
-    """A run outside the models' validated envelope is told, with numbers: the gas models' 0.05-80 MPa and
-    200-500 K, and the body's small-angle roll and pitch (1 % error in the sines at 0.245 rad)."""
-    from types import SimpleNamespace
-
-    from hpsjax.config.runner import envelope_warnings
-
-    inside = {"peak_gas_pressure": 30e6, "peak_gas_temperature": 350.0, "peak_roll_angle": 0.2}
-    history = {"gas_pressure": np.array([3e6, 30e6]), "gas_temperature": np.array([290.0, 350.0])}
-    trajectory = SimpleNamespace(history=history)
-    assert envelope_warnings(inside, trajectory) == []
-    rolled = envelope_warnings(inside | {"peak_roll_angle": 0.3, "peak_pitch_angle": -0.26}, trajectory)
-    assert len(rolled) == 2
-    assert "rolled to 17.2 degrees (0.3 rad)" in rolled[0] and "pitched to 14.9 degrees" in rolled[1]
-    hot = envelope_warnings(inside | {"peak_gas_pressure": 90e6}, trajectory)
-    assert len(hot) == 1 and "90 MPa, above the 80 MPa" in hot[0]
-
-
 def test_simulate_warns_of_tyre_lift_off_and_end_stop_contact_with_numbers(tmp_path, capsys):
     """A 0.4 m bump at 10 m/s throws the wheel off the ground and drives the strut onto its bump stop: both are
     said on stderr and in the JSON's `warnings`, with the times and forces of the run's own history."""

@@ -150,6 +150,8 @@ def test_optimiser_recovers_a_known_optimum():
     )
     for k, v in target.items():
         assert abs(result.design[k] / v - 1) < 1e-4
+    # a converged optimum says nothing about the step limit
+    assert result.converged and not [w for w in result.warnings if "step limit" in w]
 
 
 def test_constraint_handling_keeps_the_design_feasible(ride):
@@ -586,3 +588,129 @@ def test_full_vehicle_design_script_quick(tmp_path):
     mc = result["montecarlo"]
     assert mc["loads"] == 4 and len(mc["per_load_objective"]) == 4 and 0.0 <= mc["handling"]["feasible_fraction"] <= 1.0
     assert 2000.0 <= min(mc["sprung_mass_kg"]) and max(mc["sprung_mass_kg"]) <= 3040.0
+
+
+def _bowl(x):
+    """A smooth function of the ride design with its minimum (1.0) at a small accumulator 2, whose full stroke
+    from rest compresses the gas past the 40 MPa limit."""
+    target = {"accumulator_2_volume": 0.105e-3, "damper_2_coefficient": 6100.0}
+    return sum(jnp.log(x[k] / target[k]) ** 2 * (1 + i) for i, k in enumerate(target)) + 1.0
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    """A 0.3 s ride study with the ideal-gas strut, one design per call: the cheapest `evaluate_one` to compile."""
+    return design.Study(
+        vehicle=QuarterCar(),
+        strut=strut50(valve3_open=1.0, bypass_valves_open=(1.0, 1.0), gas=GasModel("ideal-adiabatic")),
+        excitation=Excitation.from_road(HalfCosineBump(0.04, 1.0, 0.2), 5.0, 0.3, DT),
+        dt=DT,
+        variables=RIDE_VARIABLES,
+        batch=1,
+    )
+
+
+@pytest.fixture(scope="module")
+def stopped(tiny):
+    """Two L-BFGS steps towards `_bowl`'s minimum: stopped by the step limit, still descending, at an infeasible
+    design (the run of finding 5 and 6, in 3 s)."""
+    start = {"accumulator_2_volume": 0.13e-3, "damper_2_coefficient": 1200.0}
+    return design.optimise(tiny, start, steps=2, objective=_bowl, warn=False)
+
+
+def test_optimiser_warns_when_its_step_limit_stops_it_while_still_progressing(stopped):
+    assert not stopped.converged and len(stopped.history) == 3
+    (said,) = [w for w in stopped.warnings if "step limit" in w]
+    # the numbers: the step count and the last step's change of the optimised objective, and the advice
+    before, after = (float(_bowl(h["design"])) for h in stopped.history[-2:])
+    assert after < before * (1 - 1e-3)
+    assert "steps = 2) before converging" in said and f"from {before:.6g} to {after:.6g}" in said
+    assert f"{100 * (after / before - 1):+.3g} %" in said and "run more steps" in said
+    # (a converged run says nothing: test_optimiser_recovers_a_known_optimum)
+
+
+def test_violated_constraints_at_the_optimum_are_warnings_with_value_and_limit(tiny, stopped):
+    _, aux = tiny.evaluate_one(X0)
+    checks = aux["hard_constraints"]
+    assert set(checks) == {"peak_gas_pressure", "full_stroke_pressure", "bump_travel", "rebound_travel", "liftoff"}
+    assert aux["feasible"] and all(c["satisfied"] for c in checks.values())
+    assert design.constraint_warnings(tiny, aux) == []
+    # the small accumulator 2 of the stopped run: not feasible, and its warnings say why, with value and limit
+    assert not stopped.aux["feasible"]
+    (said,) = [w for w in stopped.warnings if w.startswith("constraint violated")]
+    stroke = stopped.aux["hard_constraints"]["full_stroke_pressure"]
+    assert not stroke["satisfied"] and stroke["value"] == stopped.aux["full_stroke_pressure"] > 40e6
+    assert said.startswith("constraint violated at the optimum: the full-stroke gas pressure")
+    assert f"{stroke['value'] / 1e6:.4g} MPa, above the 40 MPa limit" in said
+
+
+@pytest.mark.parametrize(
+    "variable, message",
+    [
+        (design.Variable("strut.valve3_open", 0.05, 1.5, scale="linear"), r"upper bound 1\.5 .*\[0, 1\]"),
+        (design.Variable("strut.bypass_valves_open[1]", 0.0, 1.9, scale="linear"), r"upper bound 1\.9 .*\[0, 1\]"),
+        (
+            design.Variable("strut.accumulator_volumes[1]", -1e-4, 1e-3, scale="linear", name="v2"),
+            r"'v2' \(strut\.accumulator_volumes\[1\]\): its lower bound -0\.0001 .*m\^3.*\(0, inf\)",
+        ),
+        (design.Variable("strut.damper_coefficients[1]", -1e3, 1e4, scale="linear"), r"lower bound -1000\.0 .*N s/m"),
+        (design.Variable("vehicle.tyre_stiffness", -1e5, 3e5, scale="linear"), r"lower bound -100000\.0 .*N/m"),
+        (design.Variable("strut.gas.thermal_time_constant", -1.0, 3.0, scale="linear"), r"lower bound -1\.0 .* s "),
+    ],
+)
+def test_a_box_outside_a_fields_physical_range_is_refused(variable, message):
+    with pytest.raises(ValueError, match=message):
+        short_ride_study(variables=(variable,))
+
+
+def test_a_box_at_a_fields_physical_limits_is_accepted():
+    study = short_ride_study(variables=(design.Variable("strut.valve3_open", 0.0, 1.0, scale="linear"),))
+    assert study.names == ("strut.valve3_open",)
+
+
+def test_diverged_grid_points_are_null_and_a_warning():
+    """A stiff damper on a light wheel with a coarse step: the largest damping coefficients diverge. Before, an
+    overflowed J was written as 1.8e308, a diverged run whose strut was thrown past its rebound stop (J = 0: it
+    compresses nothing) was the grid's best point, and nothing was said."""
+    import json
+
+    dt = 3e-3
+    vehicle = QuarterCar(unsprung_mass=40.0)
+    study = design.Study(
+        vehicle=vehicle,
+        strut=Strut(valve3_open=0.0, gas=GasModel("ideal-adiabatic")),
+        dt=dt,
+        metric="max_compression",
+        metric_scale=0.01,
+        batch=8,
+        excitation=Excitation.from_road(HalfCosineBump(0.05, 1.0, start=2.0), 10.0, 0.5, dt, vehicle),
+        variables=[design.Variable("strut.damper_coefficients[0]", 1e3, 8e4)],
+    )
+    g = design.grid_search(study, 8)
+    values = g["values"]
+    bad = [i for i, v in enumerate(values) if v is None]
+    assert bad == [6, 7] and g["diverged"] == 2
+    assert all(np.isfinite(v) and v < 1e300 for v in values if v is not None)
+    json.dumps(g, allow_nan=False)  # standard JSON
+    assert g["best_objective"] == min(v for v in values if v is not None) > 0
+    (said,) = g["warnings"]
+    axis = g["axes"]["strut.damper_coefficients[0]"]
+    assert said.startswith("2 of 8 grid points diverged or are not finite")
+    assert all(f"{axis[i]:.4g}" in said for i in bad) and "smaller dt (now 0.003 s)" in said
+
+
+def test_a_bound_at_a_physical_limit_is_named():
+    valve = design.Variable("strut.valve3_open", 0.05, 1.0, scale="linear")
+    assert design.physical_limit(valve, "upper") == "1 is the physical limit of valve3_open (valve 3 fully open)"
+    assert design.physical_limit(valve, "lower") is None
+    bypass = design.Variable("strut.bypass_valves_open[0]", 0.0, 0.8, scale="linear")
+    assert "fully closed" in design.physical_limit(bypass, "lower") and design.physical_limit(bypass, "upper") is None
+    assert design.physical_limit(design.Variable("strut.piston_area", 1e-3, 4e-3), "upper") is None
+
+
+def test_an_optimum_at_a_physical_limit_is_not_told_to_widen_the_box():
+    study = short_ride_study(variables=(design.Variable("strut.valve3_open", 0.05, 1.0, scale="linear"),))
+    (said,) = diagnostics.bound_warnings(study, {"strut.valve3_open": 0.9954})
+    assert "physical limit" in said and "valve 3 fully open" in said and "widen" not in said
+    (said,) = diagnostics.bound_warnings(study, {"strut.valve3_open": 0.0502})
+    assert "widen it" in said  # the lower bound is a search range

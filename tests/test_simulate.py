@@ -588,3 +588,93 @@ def test_state_layout_round_trip_with_frozen_elements(flat):
 
 def _full_vehicle_state_shapes():
     return [(3,), (3,), (4,), (4,), (4, 2), (4, 2), (4, 3), (3,), (2,), (4,), (), ()]
+
+
+def _skyhook(vehicle, dt):
+    from hpsjax import control
+
+    return {
+        "controller": control.skyhook,
+        "controller_params": control.parameters(vehicle, dt),
+        "controller_state": control.initial_state(vehicle.n_struts),
+    }
+
+
+FAST_MODE_CASES = {
+    # a damper on the wheel: c/m_u dt = 40e3/40 * 3e-3 = 3 (plus the body's share) > 2.785
+    "wheel damping": (
+        QuarterCar(unsprung_mass=40.0),
+        Strut(damper_coefficients=(40e3, 40e3), valve3_open=0.0),
+        3e-3,
+        False,
+        r"the wheel-hop damping mode \(the strut's damping of 4e\+04 N s/m .* 40 kg\) decays at a rate lambda = 1067",
+    ),
+    # a controller moves the valves: dt/tau_v = 5e-3/1.5e-3 = 3.3 > 2.785
+    "valve lag": (
+        QuarterCar(),
+        Strut(valve_time_constant=1.5e-3),
+        5e-3,
+        True,
+        r"the valves' first-order lag has a valve_time_constant of 0\.0015 s",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(FAST_MODE_CASES))
+def test_time_step_beyond_the_wheel_damping_or_valve_lag_limit_is_refused_before_compiling(case, monkeypatch):
+    vehicle, strut, dt, controlled, message = FAST_MODE_CASES[case]
+
+    def must_not_compile(*args, **kwargs):
+        raise AssertionError("reached the jitted simulation")
+
+    monkeypatch.setattr(sim, "_simulate_jit", must_not_compile)
+    ex = sim.Excitation(jnp.zeros((1, 21)), jnp.zeros((1, 21)), jnp.zeros(21))
+    limit = float(sim.time_step_limits(vehicle, strut, controlled=controlled)[case])
+    with pytest.raises(
+        ValueError, match=rf"^dt = {dt:g} s is outside the allowed range \(0, {limit:.3g}\] s: {message}"
+    ):
+        sim.simulate(vehicle, strut, ex, dt, **(_skyhook(vehicle, dt) if controlled else {}))
+    # the passive strut's valves do not move: no valve-lag limit; a smaller dt passes both checks
+    assert ("valve lag" in sim.time_step_limits(vehicle, strut, controlled=controlled)) == controlled
+    with pytest.raises(AssertionError, match="reached the jitted simulation"):
+        sim.simulate(vehicle, strut, ex, 0.9 * limit, **(_skyhook(vehicle, 0.9 * limit) if controlled else {}))
+
+
+def test_first_fault_reports_a_valve_opening_outside_the_unit_interval():
+    n = 10
+    valves = np.full((1, 3, n), 0.5)
+    valves[0, 2, 6:] = [1.0 + 1e-9, 1.3, -0.2, 5.0]  # rounding within the tolerance, then outside from step 7
+    state = sim.VehicleState(*(np.zeros(s) for s in [(1,), (1,), (1,), (1,), (1, 2), (1, 2), (1, 3)]))
+    state = state._replace(gas_volume=np.ones((1, 2)), valves=np.full((1, 3), 0.5))
+    history = {"commands": np.full((1, 3, n), 0.5), "valves": valves, "gas_volume": np.ones((1, 2, n))}
+    assert sim.first_fault(sim.Trajectory(history, state, None)) == (
+        7,
+        "a valve opening reached 1.3, outside [0, 1] (closed to fully open)",
+    )
+    history["valves"] = np.full((1, 3, n), 0.5)
+    assert sim.first_fault(sim.Trajectory(history, state, None)) is None
+    assert sim.first_fault(sim.Trajectory(history, state._replace(valves=np.full((1, 3), -0.1)), None))[0] == n
+
+
+def test_controller_commands_outside_the_unit_interval_are_saturated_and_warned():
+    def bad(meas, state, gain):  # commands from -0.5 to 1.5
+        c = jnp.clip(gain * meas.travel_velocity, -0.5, 1.5)
+        return jnp.stack([c, c, jnp.ones_like(c)], -1), state
+
+    dt = 1e-3
+    road = iso8608_profile("E", 40.0, seed=2)
+    ex = sim.Excitation.from_road(road, 20.0, 0.3, dt)
+    with pytest.warns(sim.SimulationWarning, match=r"valve commands ranged from -0\.5 to 1\.5, outside \[0, 1\]"):
+        tr = sim.simulate(
+            QuarterCar(), Strut(), ex, dt, controller=bad, controller_params=jnp.asarray(5.0), controller_state=0.0
+        )
+    commands, valves = np.asarray(tr.history["commands"]), np.asarray(tr.history["valves"])
+    assert commands.min() == -0.5 and commands.max() == 1.5  # the controller's own commands are kept
+    assert valves.min() >= 0.0 and valves.max() <= 1.0 and sim.first_fault(tr) is None
+
+
+def test_saturated_commands_keep_values_and_unit_derivative_inside_the_unit_interval():
+    c = jnp.array([-0.3, 0.0, 0.25, 1.0, 1.7])
+    np.testing.assert_array_equal(sim.saturate_commands(c), [0.0, 0.0, 0.25, 1.0, 1.0])
+    slope = jax.vmap(jax.grad(sim.saturate_commands))(c)
+    np.testing.assert_array_equal(slope, [0.0, 1.0, 1.0, 1.0, 0.0])  # exactly 0 and 1 are inside

@@ -62,59 +62,13 @@ def _diverged(trajectory: Trajectory, index: int, window: int = 20) -> bool:
     return bool(first > 0 and second > 0.5 * first)
 
 
-# The gas models' validated envelope (BWR against the Span et al. 2000 reference equation; the gas engineer's
-# docs/validation/gas-models.md): a run that leaves it gets a warning with the numbers.
-ENVELOPE_PRESSURE = (0.05e6, 80e6)  # Pa
-ENVELOPE_TEMPERATURE = (200.0, 500.0)  # K
-# The roll plane and the full vehicle linearise the body's roll and pitch (sin x = x, cos x = 1): the error in the
-# sines is about x^2/6, 1 % at 0.245 rad (14 degrees); a body that rolls further is also near rollover.
-ENVELOPE_BODY_ANGLE = 0.245  # rad
-
-
-def envelope_warnings(metrics: dict[str, float], trajectory: Trajectory) -> list[str]:
-    """Sentences with the numbers, one per way in which the run left the models' validated envelope: the gas
-    models' pressure and temperature range, and the small-angle kinematics of the body's roll and pitch."""
-    warnings = []
-    for name, motion in (("peak_roll_angle", "rolled"), ("peak_pitch_angle", "pitched")):
-        angle = metrics.get(name)
-        if angle is not None and abs(angle) > ENVELOPE_BODY_ANGLE:
-            warnings.append(
-                f"the body {motion} to {math.degrees(abs(angle)):.3g} degrees ({abs(angle):.3g} rad), beyond the "
-                f"{math.degrees(ENVELOPE_BODY_ANGLE):.3g} degrees to which the model's small-angle kinematics "
-                "hold to 1 %: the results there are not physical (a vehicle rolling so far is near rollover)"
-            )
-    peak_p, peak_t = metrics["peak_gas_pressure"], metrics["peak_gas_temperature"]
-    low_p = float(np.min(np.asarray(trajectory.history["gas_pressure"])))
-    low_t = float(np.min(np.asarray(trajectory.history["gas_temperature"])))
-    if peak_p > ENVELOPE_PRESSURE[1]:
-        warnings.append(
-            f"the gas pressure reached {peak_p / 1e6:.4g} MPa, above the {ENVELOPE_PRESSURE[1] / 1e6:g} "
-            "MPa to which the gas models are validated: the results there are extrapolated"
-        )
-    if low_p < ENVELOPE_PRESSURE[0]:
-        warnings.append(
-            f"the gas pressure fell to {low_p / 1e6:.4g} MPa, below the {ENVELOPE_PRESSURE[0] / 1e6:g} "
-            "MPa to which the gas models are validated"
-        )
-    if peak_t > ENVELOPE_TEMPERATURE[1]:
-        warnings.append(
-            f"the gas temperature reached {peak_t:.4g} K, above the {ENVELOPE_TEMPERATURE[1]:g} K to "
-            "which the gas models are validated: the results there are extrapolated"
-        )
-    if low_t < ENVELOPE_TEMPERATURE[0]:
-        warnings.append(
-            f"the gas temperature fell to {low_t:.4g} K, below the {ENVELOPE_TEMPERATURE[0]:g} K to "
-            "which the gas models are validated"
-        )
-    return warnings
-
-
 def run_warnings(spec: Run, metrics: dict[str, float], trajectory: Trajectory) -> list[str]:
-    """Every warning of a run: `envelope_warnings`, then tyre lift-off and end-stop contact per wheel and strut
-    (`hpsjax.design.trajectory_warnings`: how long, how often, the minimum tyre force and the peak stop force)."""
+    """Every warning of a run, those of the Python API (`hpsjax.design.trajectory_warnings`): leaving the models'
+    validated envelope, tyre lift-off and end-stop contact per wheel and strut (how long, how often, the minimum
+    tyre force and the peak stop force), oil cavitation."""
     from hpsjax.design import trajectory_warnings
 
-    return envelope_warnings(metrics, trajectory) + trajectory_warnings(trajectory, spec.dt, spec.vehicle)
+    return trajectory_warnings(trajectory, spec.dt, spec.vehicle)
 
 
 def run(spec: Run) -> tuple[Trajectory, dict[str, float]]:
@@ -163,6 +117,8 @@ def _check_folder_above(where: str, target: Path) -> None:
     folder = existing_folder(target)
     if not folder.is_dir():
         raise ConfigError(f"{where}: {cut(repr(str(folder)))} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):  # found now, not after the run
+        raise ConfigError(f"{where}: the folder {cut(repr(str(folder)))} is not writable (permission denied)")
 
 
 def output_target(option: str, path: str | os.PathLike[str]) -> Path:
@@ -197,6 +153,31 @@ def output_folder(option: str, path: str | os.PathLike[str]) -> Path:
 def same_file(a: Path, b: Path) -> bool:
     """Whether two output paths name the same file (equal paths, or links to one existing file)."""
     return os.path.abspath(a) == os.path.abspath(b) or (a.exists() and b.exists() and os.path.samefile(a, b))
+
+
+def check_not_inputs(outputs: dict[str, Path | None], inputs: dict[str, str | os.PathLike[str] | None]) -> None:
+    """Refuse an output path that names an input file of the run (the output would overwrite it), before the run.
+
+    outputs: option -> checked output path (None: not given); inputs: what the file is -> its path (None: none)."""
+    for option, target in outputs.items():
+        if target is None:
+            continue
+        for what, source in inputs.items():
+            try:
+                same = source is not None and same_file(target, Path(source))
+            except (OSError, ValueError):  # an input path that cannot exist (a NUL, too long a name) is named later
+                same = False
+            if same:
+                raise ConfigError(
+                    f"{option} {cut(repr(str(target)))}: is the {what}, an input of the run, which the output "
+                    "would overwrite: give another file"
+                )
+
+
+def road_file(spec: Run) -> str | None:
+    """The road profile file (CSV) a resolved configuration reads, None for the other road kinds."""
+    road = spec.resolved.get("road", {})
+    return road.get("path") if road.get("kind") == "csv" else None
 
 
 # the units of every metric a run reports (the full vehicle adds its own)
@@ -285,7 +266,10 @@ def run_config(
     plot_target = None if plot_path is None else output_target("--plot", plot_path)
     if json_target is not None and plot_target is not None and same_file(json_target, plot_target):
         raise ConfigError(f"--json and --plot name the same file {str(json_target)!r}: give two files")
+    outputs = {"--json": json_target, "--plot": plot_target}
+    check_not_inputs(outputs, {"configuration file": path})
     spec = load_config(path)
+    check_not_inputs(outputs, {"road profile file ([road] path)": road_file(spec)})
     trajectory, metrics = run(spec)
     payload = make_payload(spec, metrics, run_warnings(spec, metrics, trajectory), trajectory)
     write_outputs(spec, trajectory, payload, json_path=json_target, plot_path=plot_target)
@@ -294,12 +278,13 @@ def run_config(
 
 __all__ = [
     "METRIC_UNITS",
+    "check_not_inputs",
     "check_trajectory",
-    "envelope_warnings",
     "make_payload",
     "metrics_table",
     "output_folder",
     "output_target",
+    "road_file",
     "run",
     "run_config",
     "run_warnings",

@@ -13,6 +13,7 @@
 """
 
 from hpsjax.design.diagnostics import design_warnings as design_warnings
+from hpsjax.design.diagnostics import envelope_warnings as envelope_warnings
 from hpsjax.design.diagnostics import load_warnings as load_warnings
 from hpsjax.design.diagnostics import trajectory_warnings as trajectory_warnings
 from hpsjax.design.files import read_design_strut as read_design_strut
@@ -42,9 +43,11 @@ from hpsjax.design.presets import ride_variables as ride_variables
 from hpsjax.design.study import Bound as Bound
 from hpsjax.design.study import Constraints as Constraints
 from hpsjax.design.study import Study as Study
+from hpsjax.design.study import constraint_warnings as constraint_warnings
 from hpsjax.design.study import full_stroke_pressure as full_stroke_pressure
 from hpsjax.design.variables import Box as Box
 from hpsjax.design.variables import Variable as Variable
+from hpsjax.design.variables import physical_limit as physical_limit
 
 __all__ = [
     "DESIGN_PATHS",
@@ -55,9 +58,11 @@ __all__ = [
     "OptimisationResult",
     "Study",
     "Variable",
+    "constraint_warnings",
     "defender_roll_plane",
     "design_warnings",
     "effective_damping_ratio",
+    "envelope_warnings",
     "forward_mode_gradient",
     "full_stroke_pressure",
     "grid_search",
@@ -68,6 +73,7 @@ __all__ = [
     "load_warnings",
     "optimise",
     "optimum_versus_load",
+    "physical_limit",
     "read_design_strut",
     "result_json",
     "ride_study",

@@ -20,7 +20,13 @@ import optax
 
 from hpsjax._checks import check_range
 from hpsjax._progress import Progress
-from hpsjax.design.study import Study
+from hpsjax.design.study import Study, constraint_warnings
+
+#: an optimisation stopped by its step limit is "still making progress" (and warned about) when its last step
+#: changed J by more than this (relative), or by more than the `tolerance` if that is larger: 0.01 %, far below the
+#: 1 % within which `run_study` compares the optimum with the grid, so that a run creeping towards a bound (the
+#: box's sigmoid gains ever less per step) is not reported, while one still descending is
+PROGRESS_TOLERANCE = 1e-4
 
 
 def forward_mode_gradient(f: Callable) -> Callable:
@@ -80,8 +86,14 @@ class OptimisationResult:
         history: one entry per iteration: iteration, objective and the design at which it was evaluated.
         evaluations: value-and-gradient evaluations (iterations plus line-search steps, plus the final one).
         gradient: the gradient mode used ("forward" or "reverse").
-        warnings: sentences with numbers about what the user must know (`hpsjax.design.diagnostics`).
+        warnings: sentences with numbers about what the user must know: an optimiser stopped at its step limit
+            before converging (`step_limit_warning`), each hard constraint violated at the optimum
+            (`hpsjax.design.study.constraint_warnings`), and, with `optimise(..., warn=True)`,
+            `hpsjax.design.diagnostics.design_warnings`.
         study: the study.
+        converged: whether the relative change of J in the last iteration was at most the tolerance (see
+            `optimise`): False when the step limit stopped the optimisation first and its last step still changed J
+            by more than that (a warning says so where the change also exceeds `PROGRESS_TOLERANCE`).
     """
 
     design: dict
@@ -92,6 +104,7 @@ class OptimisationResult:
     gradient: str = "forward"
     warnings: list = dataclasses.field(default_factory=list)
     study: Study | None = None
+    converged: bool = True
 
     @property
     def strut(self):
@@ -137,13 +150,21 @@ def optimise(
         study: the design study.
         start: initial design (SI); default the centre of the box.
         steps: maximum L-BFGS iterations.
-        tolerance: stop when the relative decrease of J in one iteration is below this.
+        tolerance: stop when the relative change of J in one iteration, |J_k - J_(k+1)|/|J_(k+1)|, is at most
+            this. Where the step limit stops the optimisation first, the same test on its last step (from the
+            last iterate's J to the J of the final design) decides whether it converged all the same
+            (`OptimisationResult.converged`); where that change also exceeds `PROGRESS_TOLERANCE` (0.01 %), the
+            optimiser was still making progress and a warning gives the last change and the step count (run
+            more steps). The relative change of J (the stopping test itself, recorded per iteration in `history`)
+            rather than the norm of the gradient in the state of optax's L-BFGS: it needs no scale, while the
+            gradient, in the box coordinates, has the units of J and depends on the box.
         objective: replaces `study.objective` (a function design -> scalar), e.g. a robust load objective
             (`hpsjax.design.robust_objective`).
         progress: True draws a progress bar on stderr (compilation, then one step per iteration); a function is
             called with (iteration, value) after each iteration.
-        warn: collect the warnings of `hpsjax.design.diagnostics.design_warnings` at the optimum (one more
-            simulation).
+        warn: also collect the warnings of `hpsjax.design.diagnostics.design_warnings` at the optimum (one more
+            simulation); those of a step limit reached before convergence and of violated constraints are
+            always collected (they cost nothing).
     """
     if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)):
         raise TypeError(f"steps = {steps!r} is not an integer: expected an integer >= 1 (L-BFGS iterations)")
@@ -166,7 +187,7 @@ def optimise(
     u = box.to_unconstrained({k: jnp.asarray(v, dtype=float) for k, v in start.items()})
     # strong dtypes, so that the state after the first update has the same types and `step` compiles once
     state = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.result_type(x)), solver.init(u))
-    history, evaluations, previous = [], 0, None
+    history, evaluations, previous, converged = [], 0, None, False
     bar = Progress(steps, study.name) if progress is True else None
     report = bar.update if bar is not None else None
     try:
@@ -184,12 +205,19 @@ def optimise(
             elif callable(progress):
                 progress(i, value)
             if previous is not None and abs(previous - value) <= tolerance * abs(value):
+                converged = True
                 break
             previous = value
     finally:
         if bar is not None:
             bar.__exit__(None, None, None)
     design = {k: float(v) for k, v in box.to_design(u).items()}
+    # at the step limit: converged all the same when its last step changed the optimised objective by no more than
+    # the tolerance (its value at the final design is the line search's, in the solver's state)
+    before_last, last = history[-1]["objective"], float(optax.tree_utils.tree_get(state, "value"))
+    last_change = abs(before_last - last) / abs(last) if last != 0 else abs(before_last - last)
+    progressing = not converged and not last_change <= max(tolerance, PROGRESS_TOLERANCE)  # NaN: progressing
+    converged = converged or bool(last_change <= tolerance)
     # the study's own J at the nominal load, through the compiled function of the grid and the load sweeps
     final, aux = study.evaluate_one(design)
     history.append({"iteration": len(history), "objective": float(final), "design": design})
@@ -201,18 +229,45 @@ def optimise(
         evaluations=evaluations + 1,
         gradient=study.gradient_mode,
         study=study,
+        converged=converged,
     )
+    if not_finite(np.array([final]), jax.tree_util.tree_map(lambda x: np.asarray(x)[None], aux))[0]:
+        result.warnings.append(
+            f"the run of the optimum diverged or is not finite (J = {final:.6g}, or one of its metrics or constraint "
+            f"values is NaN or infinite): its J and metrics mean nothing; rerun with a smaller dt (now "
+            f"{study.dt:g} s) or narrow the box"
+        )
+    if progressing:
+        result.warnings.append(step_limit_warning(before_last, last, steps, tolerance))
+    result.warnings += constraint_warnings(study, aux)
     if warn:
         from hpsjax.design.diagnostics import design_warnings
 
-        result.warnings = design_warnings(study, design, aux)
+        result.warnings += design_warnings(study, design, aux)
     return result
+
+
+def step_limit_warning(before: float, after: float, steps: int, tolerance: float) -> str:
+    """The warning of an optimisation that stopped at its step limit while still making progress: its last step
+    changed the objective from `before` to `after`, by more than `tolerance` and `PROGRESS_TOLERANCE` (relative)."""
+    change = f"{100 * (after / before - 1):+.3g} %" if before != 0 else f"{after - before:+.3g}"
+    threshold = 100 * max(tolerance, PROGRESS_TOLERANCE)
+    return (
+        f"the optimiser stopped at its step limit (steps = {steps}) before converging: its last step changed the "
+        f"objective J from {before:.6g} to {after:.6g} ({change}, more than {threshold:.3g} %: it was still making "
+        f"progress; the tolerance is {tolerance:g}), so the optimum may not be reached yet: run more steps "
+        f"(steps > {steps})"
+    )
 
 
 def grid_search(study: Study, n: int = 15, *, chunk: int | None = None, progress: bool = False) -> dict:
     """Brute-force check: the penalised objective on an n x n (x ...) grid over the box (each variable on its
     scale), vmapped in calls of `chunk` designs (default `study.batch`: `Study.evaluate_batch`, the compiled
-    function that the load sweeps share). A diverged run (NaN) ranks last."""
+    function that the load sweeps share).
+
+    A diverged point (`not_finite`: J, its metrics or its constraint values NaN or infinite) ranks last, its value
+    is written as null (`None`), and `warnings` holds a sentence with their number and designs; `diverged` counts
+    them. Where every point diverged, `best_objective` and `best_design` are `None`."""
     if n < 2:
         raise ValueError(f"grid size n = {n} must be at least 2")
     if chunk is not None and chunk != study.batch:
@@ -228,18 +283,62 @@ def grid_search(study: Study, n: int = 15, *, chunk: int | None = None, progress
     else:
         values, aux = study.evaluate_batch(points, masses)
     feasible = aux["feasible"]
-    values = np.nan_to_num(values, nan=np.inf)
-    best = int(np.argmin(values))
-    return {
+    values = np.asarray(values, dtype=float)
+    diverged = not_finite(values, aux)
+    ranked = np.where(diverged, np.inf, values)
+    best = int(np.argmin(ranked))
+    found = not diverged[best]
+    out = {
         "points": int(total),
         "shape": shape,
         "axes": {k: v.tolist() for k, v in study.box.axes(n).items()},
-        # a diverged point (inf) is written as null, so that the JSON stays standard
-        "values": np.where(np.isfinite(values), values, None).reshape(shape).tolist(),
+        # a diverged point is written as null, so that the JSON stays standard
+        "values": np.where(diverged, None, values).reshape(shape).tolist(),
         "feasible": feasible.reshape(shape).tolist(),
-        "best_objective": float(values[best]),
-        "best_design": {k: float(v[best]) for k, v in points.items()},
+        "diverged": int(diverged.sum()),
+        # every point diverged: no best point (null)
+        "best_objective": float(values[best]) if found else None,
+        "best_design": {k: float(v[best]) for k, v in points.items()} if found else None,
+        "warnings": [],
     }
+    if diverged.any():
+        out["warnings"].append(_divergence_warning(study, points, diverged))
+    return out
+
+
+def not_finite(objective, aux: dict) -> np.ndarray:
+    """Which of n evaluated designs diverged: J (shape (n,)) or any float of their `Study.evaluate` results `aux`
+    (leading axis n: the metric and every summary metric, the constraint values, the hard limits' values, the
+    contact statistics) is NaN or infinite, or J overflowed to the largest float. A diverged run can give a finite,
+    even small, J (a strut thrown far past its rebound stop compresses nothing), so J alone does not tell."""
+    values = np.asarray(objective, dtype=float)
+    n = values.shape[0]
+    bad = ~np.isfinite(values) | (np.abs(values) >= np.finfo(float).max)
+    for leaf in jax.tree_util.tree_leaves(aux):
+        leaf = np.asarray(leaf)
+        if leaf.dtype.kind == "f":
+            bad |= ~np.isfinite(leaf.reshape(n, -1)).all(axis=1)
+    return bad
+
+
+def _divergence_warning(study: Study, points: dict, diverged: np.ndarray, shown: int = 8) -> str:
+    """The warning "k of n grid points diverged or are not finite", with the designs there (the first `shown`)."""
+    where = np.flatnonzero(diverged)
+    names = list(points)
+    if len(names) == 1:
+        (name,) = names
+        designs = f"{name} = " + ", ".join(f"{float(points[name][i]):.4g}" for i in where[:shown])
+    else:
+        designs = "; ".join(
+            "(" + ", ".join(f"{k} = {float(points[k][i]):.4g}" for k in names) + ")" for i in where[:shown]
+        )
+    more = f" and {where.size - shown} more" if where.size > shown else ""
+    return (
+        f"{where.size} of {diverged.size} grid points diverged or are not finite (J, a metric or a constraint value "
+        f"NaN or infinite; written as null and ranked last): at {designs}{more}; their simulations failed (an "
+        f"unstable time step, or a state outside the models' range): rerun with a smaller dt (now {study.dt:g} s) "
+        "or narrow the box"
+    )
 
 
 def run_study(
@@ -248,8 +347,10 @@ def run_study(
     """Optimise a study, cross-check it on a grid and summarise both as a JSON-ready dict.
 
     Returns (summary, result). The summary holds the optimum (`design`, `objective`, `metric`, `feasible`,
-    `constraints`), its static state (`static_state`, `Study.static_state`), the `warnings`, the start, the grid
-    (`grid`: `grid_search`, or `None` when `grid` is None), the simulation counts, the history and the wall time.
+    `constraints` with each hard limit's value and limit, `converged`: `OptimisationResult.converged`), its static
+    state (`static_state`, `Study.static_state`), the `warnings` (the result's, and the grid's diverged points),
+    the start, the grid (`grid`: `grid_search`, or `None` when `grid` is None), the simulation counts, the history
+    and the wall time.
     """
     t0 = time.perf_counter()
     start = {**study.box.centre(), **(start or {})}
@@ -272,11 +373,13 @@ def run_study(
                 "min_tyre_force",
                 "full_stroke_pressure",
                 "constraint_values",
+                "hard_constraints",
             )
         },
         "metrics": result.aux["metrics"],
         "static_state": study.static_state(result.design),
         "warnings": result.warnings,
+        "converged": result.converged,
         "gradient_mode": result.gradient,
         "start_design": start,
         "start_objective": result.history[0]["objective"],
@@ -288,9 +391,13 @@ def run_study(
     }
     if grid is not None:
         g = grid_search(study, grid, progress=progress)
-        summary["grid"] = {k: g[k] for k in ("points", "best_objective", "best_design", "axes", "values", "feasible")}
+        keys = ("points", "best_objective", "best_design", "axes", "values", "feasible", "diverged")
+        summary["grid"] = {k: g[k] for k in keys}
         simulations["grid"] = g["points"]
-        summary["gradient_no_worse_than_grid_within_1pct"] = bool(result.objective <= 1.01 * g["best_objective"])
+        result.warnings += g["warnings"]
+        summary["gradient_no_worse_than_grid_within_1pct"] = bool(
+            g["best_objective"] is None or result.objective <= 1.01 * g["best_objective"]
+        )
         if not summary["gradient_no_worse_than_grid_within_1pct"]:
             # the list `summary["warnings"]` is `result.warnings`: the result's users (the JSON, the command line)
             # see it too
@@ -310,10 +417,13 @@ def run_study(
 
 __all__ = [
     "OptimisationResult",
+    "PROGRESS_TOLERANCE",
     "differentiable",
     "forward_mode_gradient",
     "grid_search",
+    "not_finite",
     "optimise",
     "run_study",
+    "step_limit_warning",
     "value_and_grad",
 ]

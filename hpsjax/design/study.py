@@ -48,7 +48,7 @@ from hpsjax import full_vehicle
 from hpsjax._checks import check_choice, check_positive
 from hpsjax.design.variables import Box, Variable, assign, check_path
 from hpsjax.full_vehicle import FullExcitation, FullVehicle, course_metrics
-from hpsjax.gas import isentrope
+from hpsjax.gas import _isentrope
 from hpsjax.simulation import METRIC_UNITS, Excitation, make_setup, simulate, summary_metrics
 from hpsjax.strut import Strut
 
@@ -147,6 +147,14 @@ class Constraints:
         check_positive("penalty", self.penalty, "(dimensionless)")
 
 
+def _validate(vehicle, strut) -> None:
+    """`validate()` of a strut and a vehicle (the full vehicle's checks its tyre and rear strut too)."""
+    strut.validate()
+    check = getattr(vehicle, "validate", None)
+    if check is not None:
+        check()
+
+
 def _smooth_max(x):
     return jax.nn.logsumexp(_BETA * jnp.ravel(x)) / _BETA
 
@@ -175,7 +183,11 @@ def full_stroke_pressure(strut: Strut, charge):
     travel = jnp.maximum(strut.bump_travel - charge.static_offset, 0.0)
     used = strut.piston_area * travel / volume
     used_safe = jnp.minimum(used, 0.95)
-    pressure, _ = isentrope(strut.gas, charge.static_pressure, strut.gas.ambient_temperature, 1.0 / (1.0 - used_safe))
+    # unchecked: near a used-up charge the end state may leave the gas model's range (a strong compression of the
+    # real gases beyond 2000 K); the value is then a penalty, and the load warnings say that the gas is used up
+    pressure, _ = _isentrope(
+        strut.gas, charge.static_pressure, strut.gas.ambient_temperature, 1.0 / (1.0 - used_safe), check_end=False
+    )
     return pressure + charge.static_pressure * 1e3 * jnp.maximum(used - 0.95, 0.0)
 
 
@@ -195,18 +207,51 @@ def strut_states(vehicle, strut: Strut):
 def contact_statistics(history: dict, dt: float) -> dict:
     """Tyre lift-off and end-stop contact of a run, per wheel and strut, from its `tyre_force` and `end_stop_force`
     histories (time last): the time off the ground or on each stop (s), the number of lift-offs, the minimum tyre
-    force and the peak stop forces (N). The numbers of `hpsjax.design.run_warnings`' sentences."""
-    tyre, stop = history["tyre_force"], history["end_stop_force"]
-    lifted = tyre <= 0.0
-    return {
-        "liftoff_time": dt * jnp.sum(lifted, axis=-1),
-        "liftoff_episodes": jnp.sum(lifted[..., 1:] & ~lifted[..., :-1], axis=-1) + lifted[..., 0],
-        "min_tyre_force_per_wheel": jnp.min(tyre, axis=-1),
-        "bump_stop_time": dt * jnp.sum(stop > 0.0, axis=-1),
-        "rebound_stop_time": dt * jnp.sum(stop < 0.0, axis=-1),
-        "peak_bump_stop_force": jnp.max(jnp.maximum(stop, 0.0), axis=-1),
-        "peak_rebound_stop_force": jnp.max(jnp.maximum(-stop, 0.0), axis=-1),
-    }
+    force and the peak stop forces (N). The numbers of `hpsjax.design.run_warnings`' sentences.
+
+    Each group of statistics where its outputs are in `history` (cheap reductions, traceable); with more of the
+    history, more:
+    - `cylinder_pressure` (W, N): the oil's cavitation, which the model does not have: per strut the time with a
+      negative absolute cylinder pressure (`cavitation_time`, s), how often (`cavitation_episodes`), the minimum
+      pressure (`min_cylinder_pressure`, Pa) and when (`min_cylinder_pressure_time`, s), and with `strut_force`
+      the strut force then (`strut_force_at_min_cylinder_pressure`, N);
+    - `gas_pressure`, `gas_temperature` (W, 2, N): per strut the lowest and highest over both accumulators
+      (`min_gas_pressure_per_strut`, `peak_gas_pressure_per_strut` (Pa), `min_gas_temperature_per_strut`,
+      `peak_gas_temperature_per_strut` (K)), against the gas models' validated envelope;
+    - `body_position` (B, N) with B > 1: `peak_body_angle`, the peak |roll| (and |pitch| on the full vehicle) over
+      the whole run (rad), against the small-angle kinematics.
+    """
+    out = {}
+    if "tyre_force" in history:
+        tyre = history["tyre_force"]
+        lifted = tyre <= 0.0
+        out["liftoff_time"] = dt * jnp.sum(lifted, axis=-1)
+        out["liftoff_episodes"] = jnp.sum(lifted[..., 1:] & ~lifted[..., :-1], axis=-1) + lifted[..., 0]
+        out["min_tyre_force_per_wheel"] = jnp.min(tyre, axis=-1)
+    if "end_stop_force" in history:
+        stop = history["end_stop_force"]
+        out["bump_stop_time"] = dt * jnp.sum(stop > 0.0, axis=-1)
+        out["rebound_stop_time"] = dt * jnp.sum(stop < 0.0, axis=-1)
+        out["peak_bump_stop_force"] = jnp.max(jnp.maximum(stop, 0.0), axis=-1)
+        out["peak_rebound_stop_force"] = jnp.max(jnp.maximum(-stop, 0.0), axis=-1)
+    if "cylinder_pressure" in history:
+        pc = history["cylinder_pressure"]
+        cavitating = pc < 0.0
+        lowest = jnp.argmin(pc, axis=-1)
+        out["cavitation_time"] = dt * jnp.sum(cavitating, axis=-1)
+        out["cavitation_episodes"] = jnp.sum(cavitating[..., 1:] & ~cavitating[..., :-1], axis=-1) + cavitating[..., 0]
+        out["min_cylinder_pressure"] = jnp.min(pc, axis=-1)
+        out["min_cylinder_pressure_time"] = dt * lowest
+        if "strut_force" in history:
+            force = jnp.take_along_axis(history["strut_force"], lowest[..., None], axis=-1)[..., 0]
+            out["strut_force_at_min_cylinder_pressure"] = force
+    for name, unit in (("gas_pressure", "pressure"), ("gas_temperature", "temperature")):
+        if name in history:
+            out[f"min_gas_{unit}_per_strut"] = jnp.min(history[name], axis=(-2, -1))
+            out[f"peak_gas_{unit}_per_strut"] = jnp.max(history[name], axis=(-2, -1))
+    if "body_position" in history and history["body_position"].shape[-2] > 1:
+        out["peak_body_angle"] = jnp.max(jnp.abs(history["body_position"][..., 1:, :]), axis=-1)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -280,9 +325,27 @@ class Study:
             raise ValueError(f"design variable names must be distinct: {keys}")
         for v in self.variables:
             check_path(v.path, self.strut, self.vehicle)
+        self._check_variable_bounds()
         roads = self.excitation.road_height.shape[0]
         if roads != self.vehicle.n_struts:
             raise ValueError(f"excitation has {roads} road track(s), the vehicle {self.vehicle.n_struts} wheel(s)")
+
+    def _check_variable_bounds(self) -> None:
+        """Refuse a box that reaches outside a field's physical range, before anything is compiled: the base strut
+        and vehicle must pass their `validate()`, and so must they with each variable's lower and upper bound
+        written into its field (the other fields at their base values)."""
+        _validate(self.vehicle, self.strut)
+        for v in self.variables:
+            for side in ("lower", "upper"):
+                bound = getattr(v, side)
+                try:
+                    _validate(*assign(self.vehicle, self.strut, {v.path: bound}))
+                except (TypeError, ValueError) as error:
+                    name = repr(v.key) if v.key == v.path else f"{v.key!r} ({v.path})"
+                    raise ValueError(
+                        f"design variable {name}: its {side} bound {bound!r} is outside the field's physical range "
+                        f"({error}); choose bounds inside that range"
+                    ) from None
 
     @property
     def full(self) -> bool:
@@ -360,7 +423,8 @@ class Study:
         Pure and traceable: jit, grad and vmap it (over designs or masses). `aux` holds `metric` (the objective
         metric), `metrics` (every `summary_metrics` value), `peak_gas_pressure` (Pa), `max_compression` and
         `max_extension` (m, from the nominal static position, where the end stops are fixed), `min_tyre_force`
-        (N), `full_stroke_pressure` (Pa), `constraint_values` (the g_i) and `feasible` (the hard limits hold).
+        (N), `full_stroke_pressure` (Pa), `constraint_values` (the g_i), `hard_constraints` (each hard limit by
+        name: `satisfied`, its `value` and `limit`, see `constraint_warnings`) and `feasible` (the hard limits hold).
         """
         traj = self.simulate(design, sprung_mass)
         h, c = traj.history, self.constraints
@@ -374,38 +438,46 @@ class Study:
         if c.full_stroke_sprung_mass is not None:
             laden = strut_states(*self.configure(design, c.full_stroke_sprung_mass))
             stroke = jnp.maximum(stroke, jnp.max(jax.vmap(full_stroke_pressure)(*laden)))
-        g, hard = {}, []
+        # g: the smoothed, normalised constraint functions of the penalty; hard: name -> (holds, value, limit) of
+        # the hard (non-smoothed) limits, whose conjunction is `feasible` (and `constraint_warnings`' numbers)
+        g, hard = {}, {}
         if c.peak_gas_pressure is not None:
             g["pressure"] = _smooth_max(h["gas_pressure"] / c.peak_gas_pressure) - 1.0
-            hard.append(jnp.max(h["gas_pressure"]) <= c.peak_gas_pressure)
+            peak = jnp.max(h["gas_pressure"])
+            hard["peak_gas_pressure"] = (peak <= c.peak_gas_pressure, peak, c.peak_gas_pressure)
             if c.full_stroke:
                 g["stroke"] = stroke / c.peak_gas_pressure - 1.0
-                hard.append(g["stroke"] <= 0)
+                hard["full_stroke_pressure"] = (g["stroke"] <= 0, stroke, c.peak_gas_pressure)
         if c.travel_margin is not None:
             bump_room = struts.bump_travel[:, None] - c.travel_margin
             rebound_room = struts.rebound_travel[:, None] - c.travel_margin
             g["bump"] = _smooth_max(travel / bump_room) - 1.0
             g["rebound"] = _smooth_max(-travel / rebound_room) - 1.0
-            hard += [jnp.all(travel <= bump_room), jnp.all(-travel <= rebound_room)]
+            for name, excursion, room in (("bump", travel, bump_room), ("rebound", -travel, rebound_room)):
+                # the strut that comes closest to (or goes furthest past) its stop's margin
+                excess = jnp.max(excursion - room, axis=-1)
+                k = jnp.argmax(excess)
+                hard[f"{name}_travel"] = (jnp.all(excursion <= room), excess[k] + room[k, 0], room[k, 0])
         if c.liftoff_margin is not None:
             g["liftoff"] = 1.0 + _smooth_max(-tyre) / c.liftoff_margin
-            hard.append(jnp.min(tyre) >= c.liftoff_margin)
+            hard["liftoff"] = (jnp.min(tyre) >= c.liftoff_margin, jnp.min(tyre), jnp.asarray(c.liftoff_margin))
         for b in c.bounds:
             m = all_metrics[b.metric]
             if b.upper is not None:
                 g[f"{b.metric}_upper"] = m / b.upper - 1.0
-                hard.append(m <= b.upper)
+                hard[f"{b.metric}_upper"] = (m <= b.upper, m, jnp.asarray(float(b.upper)))
             if b.lower is not None:
                 g[f"{b.metric}_lower"] = 1.0 - m / b.lower
-                hard.append(m >= b.lower)
+                hard[f"{b.metric}_lower"] = (m >= b.lower, m, jnp.asarray(float(b.lower)))
         penalty = sum(jnp.maximum(v + c.inner_margin, 0.0) ** 2 for v in g.values())
         if self.course is not None and c.cone_strikes:
             # the lane violation is >= 0 and exactly 0 for a clean run: no inner margin (it would always act)
             g["cones"] = all_metrics["max_lane_violation"] / c.lane_violation_scale
             penalty = penalty + jnp.maximum(g["cones"], 0.0) ** 2
-            hard.append(all_metrics["cone_strikes"] == 0)
+            strikes = all_metrics["cone_strikes"]
+            hard["cone_strikes"] = (strikes == 0, strikes, jnp.asarray(0.0))
         objective = value + self.metric_scale * c.penalty * penalty
-        feasible = jnp.all(jnp.stack(hard)) if hard else jnp.asarray(True)
+        feasible = jnp.all(jnp.stack([ok for ok, _, _ in hard.values()])) if hard else jnp.asarray(True)
         aux = {
             "metric": value,
             # per wheel and strut, for the warnings: time off the ground or on a stop (s), lift-off episodes
@@ -418,6 +490,10 @@ class Study:
             "full_stroke_pressure": stroke,
             "feasible": feasible,
             "constraint_values": g,
+            "hard_constraints": {
+                k: {"satisfied": ok, "value": jnp.asarray(v, dtype=float), "limit": jnp.asarray(lim, dtype=float)}
+                for k, (ok, v, lim) in hard.items()
+            },
         }
         return objective, aux
 
@@ -488,6 +564,75 @@ class Study:
         return {**{k: float(v) for k, v in state.items()}, "strut": index}
 
 
+def _violation(name: str, value: float, limit: float, study: Study) -> str:
+    """What a violated hard limit of `Study.evaluate` means, with its value and limit."""
+    c = study.constraints
+    over = f"{100 * (value / limit - 1):.3g} % over" if limit else ""
+    under = f"{100 * (1 - value / limit):.3g} % under" if limit else ""
+    if name == "peak_gas_pressure":
+        return (
+            f"the peak gas pressure in the run is {value / 1e6:.4g} MPa, above the {limit / 1e6:.4g} MPa limit "
+            f"(Constraints.peak_gas_pressure; {over})"
+        )
+    if name == "full_stroke_pressure":
+        laden = (
+            ""
+            if c.full_stroke_sprung_mass is None
+            else f", at the study's load or at full_stroke_sprung_mass = {c.full_stroke_sprung_mass:.0f} kg"
+        )
+        if value > 10 * limit:
+            # beyond 95 % of the gas volume swept `full_stroke_pressure` is a linear continuation, not a pressure
+            return (
+                f"a fast compression through the whole stroke to the bump stop from rest{laden} would all but use "
+                f"up the gas (more than 95 % of the connected gas volume swept; the full-stroke pressure, continued "
+                f"linearly there, is {value / 1e6:.4g} MPa against the {limit / 1e6:.4g} MPa limit of "
+                "Constraints.peak_gas_pressure with full_stroke = True)"
+            )
+        return (
+            f"the full-stroke gas pressure (a fast compression through the whole stroke to the bump stop from rest"
+            f"{laden}) is {value / 1e6:.4g} MPa, above the {limit / 1e6:.4g} MPa limit "
+            f"(Constraints.peak_gas_pressure with full_stroke = True; {over})"
+        )
+    if name in ("bump_travel", "rebound_travel"):
+        side = name.split("_")[0]
+        motion = "compression" if side == "bump" else "extension"
+        return (
+            f"the {motion} reaches {value * 1e3:.4g} mm from the nominal static position, beyond the "
+            f"{limit * 1e3:.4g} mm allowed (the {side} travel less the {c.travel_margin * 1e3:.3g} mm "
+            f"Constraints.travel_margin)"
+        )
+    if name == "liftoff":
+        return (
+            f"the smallest tyre force is {100 * value:.3g} % of the static tyre force, below the "
+            f"{100 * limit:.3g} % limit (Constraints.liftoff_margin = {limit:.3g})"
+        )
+    if name == "cone_strikes":
+        return f"{value:.0f} cone(s) struck on the course, none allowed (Constraints.cone_strikes)"
+    metric, side = name.rsplit("_", 1)
+    unit = study.metric_units.get(metric, "")
+    relation = (
+        f"above its upper bound {limit:.4g} {unit} ({over})"
+        if side == "upper"
+        else (f"below its lower bound {limit:.4g} {unit} ({under})")
+    )
+    return f"{metric} = {value:.4g} {unit} is {relation} (Constraints.bounds)"
+
+
+def constraint_warnings(study: Study, aux: dict, where: str = "at the optimum") -> list[str]:
+    """One sentence per hard limit that a design violates (so that it is not `feasible`), with its value and
+    limit, from `Study.evaluate`'s `aux` (`hard_constraints`; plain floats or arrays of one design)."""
+    out = []
+    for name, check in aux.get("hard_constraints", {}).items():
+        if bool(np.asarray(check["satisfied"])):
+            continue
+        value, limit = float(np.asarray(check["value"])), float(np.asarray(check["limit"]))
+        out.append(
+            f"constraint violated {where}: {_violation(name, value, limit, study)}; the design is not feasible: "
+            "widen the box where the optimum sits at a bound, run more steps, or relax the limit"
+        )
+    return out
+
+
 def _static_state(study: Study, design: dict, sprung_mass):
     struts, charges = strut_states(*study.configure(design, sprung_mass))
     stroke = jax.vmap(full_stroke_pressure)(struts, charges)
@@ -511,6 +656,7 @@ __all__ = [
     "Constraints",
     "Study",
     "connected_gas_volume",
+    "constraint_warnings",
     "full_stroke_pressure",
     "strut_states",
 ]

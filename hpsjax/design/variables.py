@@ -115,6 +115,30 @@ def check_path(path: str, strut, vehicle) -> None:
         raise ValueError(f"design variable {path!r} holds {np.size(obj)} values: add an index, e.g. {path}[0]")
 
 
+#: fields whose physical range ends at a value a design variable's bound may equal: field name -> (lower limit,
+#: what it is, upper limit, what it is) (a `None` limit: no such end). A bound there is not a search range to widen.
+PHYSICAL_LIMITS = {
+    "valve3_open": (0.0, "valve 3 fully closed", 1.0, "valve 3 fully open"),
+    "bypass_valves_open": (0.0, "the bypass valve fully closed", 1.0, "the bypass valve fully open"),
+    "tyre_damping": (0.0, "no tyre damping", None, None),
+}
+
+
+def physical_limit(variable: Variable, side: str) -> str | None:
+    """Where a variable's `side` ("lower" or "upper") bound equals the physical limit of its field
+    (`PHYSICAL_LIMITS`, e.g. 1 = fully open for a valve opening): a phrase saying so; otherwise `None`."""
+    check_choice("side", side, ("lower", "upper"))
+    field = next((s for s in reversed(variable.segments) if isinstance(s, str)), None)
+    if field not in PHYSICAL_LIMITS:
+        return None
+    low, low_what, high, high_what = PHYSICAL_LIMITS[field]
+    limit, what = (low, low_what) if side == "lower" else (high, high_what)
+    bound = variable.lower if side == "lower" else variable.upper
+    if limit is None or bound != limit:
+        return None
+    return f"{bound:g} is the physical limit of {field} ({what})"
+
+
 @dataclasses.dataclass(frozen=True)
 class Variable:
     """One design variable.
@@ -253,4 +277,15 @@ class Box:
         return {k: jnp.asarray(m.ravel()) for k, m in zip(self.names, mesh)}
 
 
-__all__ = ["SCALES", "Box", "Variable", "assign", "check_path", "get_path", "parse_path", "set_path"]
+__all__ = [
+    "PHYSICAL_LIMITS",
+    "SCALES",
+    "Box",
+    "Variable",
+    "assign",
+    "check_path",
+    "get_path",
+    "parse_path",
+    "physical_limit",
+    "set_path",
+]
