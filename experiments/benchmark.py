@@ -52,9 +52,17 @@ if __name__ == "__main__":
 
     def _option(name, default):
         argv = sys.argv[1:]
-        return int(argv[argv.index(name) + 1]) if name in argv[:-1] else default
+        try:
+            return int(argv[argv.index(name) + 1]) if name in argv[:-1] else default
+        except ValueError:  # not an integer: argparse names it below
+            return default
 
-    configure_cpu(_option("--devices", None), _option("--vector-width", 0) or None)
+    try:
+        configure_cpu(_option("--devices", None), _option("--vector-width", 0) or None)
+    except ValueError as error:  # one line and exit status 2, as every bad option
+        flag = "--vector-width" if "vector" in str(error) else "--devices"
+        sys.stderr.write(f"{Path(sys.argv[0]).name}: error: argument {flag}: {error}\n")
+        sys.exit(2)
 
 import _common  # noqa: E402
 import benchmark_case as bc  # noqa: E402
@@ -1336,6 +1344,14 @@ def main(argv=None) -> int:
     steps = (300 if args.quick else 10_000) if args.steps is None else args.steps
     if batch < 1 or steps < 10:
         raise _common.ExperimentError(f"--batch = {batch} must be >= 1 and --steps = {steps} >= 10")
+    if args.repeats < 1:
+        raise _common.ExperimentError(f"--repeats = {args.repeats} is outside the allowed range [1, inf)")
+    for flag in ("reverse_batch", "grad16_batch", "full_vehicle_batch"):
+        value = getattr(args, flag)
+        if value is not None and value < 0:
+            raise _common.ExperimentError(
+                f"--{flag.replace('_', '-')} = {value} (loads) is outside the allowed range [0, inf) (0 skips it)"
+            )
     if args.child_gradient:
         print(json.dumps(_child_gradient(args.child_gradient, batch, steps, args.repeats)))
         return 0

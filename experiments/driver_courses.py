@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import jax
 
@@ -20,6 +21,8 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 
+from hpsjax import _scripts as scripts  # noqa: E402
+from hpsjax._files import atomic_write_text  # noqa: E402
 from hpsjax.driver import PreviewDriver, state_rate  # noqa: E402
 from hpsjax.manoeuvre import double_lane_change_course, obstacle_avoidance_course  # noqa: E402
 from hpsjax.tyre import default_tyre, slip_angle_rate  # noqa: E402
@@ -66,16 +69,21 @@ def drive(driver, course, speed, dt=0.01, lead_in=20.0):
     return jax.lax.scan(step, initial, None, length=round(duration / dt))[1]
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv=None) -> int:
+    parser = scripts.parser(__doc__.splitlines()[0], common=False)
     parser.add_argument("--json", help="write the table as JSON to this file")
     parser.add_argument("--quick", action="store_true", help="12.5 m/s only")
     parser.add_argument("--preview-time", type=float, default=PreviewDriver.preview_time)
     parser.add_argument("--gain", type=float, default=PreviewDriver.gain)
     parser.add_argument("--lag-time", type=float, default=PreviewDriver.lag_time)
     args = parser.parse_args(argv)
+    scripts.check_outputs(argparse.Namespace(json=None if args.json is None else Path(args.json)))
     driver = PreviewDriver(preview_time=args.preview_time, gain=args.gain, lag_time=args.lag_time)
-    driver.validate()
+    try:
+        driver.validate()
+    except ValueError as error:  # "gain = -1.0 (-) is outside ...": named by its option
+        flag = "--" + str(error).split(" =")[0].replace("_", "-")
+        raise scripts.ScriptError(f"argument {flag}: {error}") from None
     rows = []
     print(f"driver: preview {driver.preview_time} s, gain {driver.gain}, lag {driver.lag_time} s")
     print(f"{'course':<32} {'V m/s':>6} {'strikes':>7} {'lane m':>7} {'dev m':>6} {'delta deg':>9} {'a_y g':>6}")
@@ -100,9 +108,9 @@ def main(argv=None):
                 f"{row['peak_lateral_acceleration_g']:>6.2f}"
             )
     if args.json:
-        with open(args.json, "w") as handle:
-            json.dump({"driver": vars(args), "rows": rows}, handle, indent=2)
+        atomic_write_text(args.json, json.dumps({"driver": vars(args), "rows": rows}, indent=2))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(scripts.run(main))

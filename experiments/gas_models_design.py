@@ -130,7 +130,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=None, help="L-BFGS iterations per optimisation")
     args = p.parse_args(argv)
     _common.check_outputs(args)
-    models = list(args.models or DEFAULT_MODELS)
+    if args.models is not None and not args.models:
+        raise _common.ExperimentError(f"--models: expected comma-separated gas models of {', '.join(GAS_MODELS)}")
+    models = list(DEFAULT_MODELS if args.models is None else args.models)
     for gas in models:
         if gas not in GAS_MODELS:
             raise _common.ExperimentError(f"--models: {gas!r} is not one of {', '.join(GAS_MODELS)}")

@@ -736,7 +736,7 @@ def main(argv=None) -> int:
         help=f"sensor noise: case i of a case list draws from seed NOISE_SEED + i (default {NOISE_SEED})",
     )
     args = p.parse_args(argv)
-    _common.check_outputs(args)
+    _common.check_outputs(args, {"--design file": args.design, "--rule file": args.rule})
     if args.steps is not None and args.steps < 0:
         raise _common.ExperimentError(f"--steps = {args.steps} must be >= 0")
     if args.levers and args.vehicle == "full":
@@ -759,21 +759,26 @@ def main(argv=None) -> int:
         rates = _rate_list(args.release_pressure_rates, "--release-pressure-rates (Pa/s)")
         setup = dataclasses.replace(setup, release_pressure_rates=rates)
     default_seeds = FULL_VEHICLE_SEEDS if full else SEEDS
-    seeds = _seed_list(args.seeds, "--seeds") if args.seeds else default_seeds
+    seeds = _seed_list(args.seeds, "--seeds") if args.seeds is not None else default_seeds
     nominal_mass = FULL_VEHICLE_NOMINAL_MASS if full else NOMINAL_MASS
     masses = (
         _float_list(args.sprung_masses, "--sprung-masses (kg)")
-        if args.sprung_masses
+        if args.sprung_masses is not None
         else (FULL_VEHICLE_MASSES if full else SPRUNG_MASSES)
     )
     if nominal_mass not in masses:
         masses = (*masses, nominal_mass)
     check = args.check_seeds is not None or args.check_sprung_masses is not None
-    check_seeds = _seed_list(args.check_seeds, "--check-seeds") if args.check_seeds else seeds
+    check_seeds = _seed_list(args.check_seeds, "--check-seeds") if args.check_seeds is not None else seeds
     check_masses = (
-        _float_list(args.check_sprung_masses, "--check-sprung-masses (kg)") if args.check_sprung_masses else masses
+        _float_list(args.check_sprung_masses, "--check-sprung-masses (kg)")
+        if args.check_sprung_masses is not None
+        else masses
     )
-    design = control.read_design(args.design)
+    try:
+        design = control.read_design(args.design)
+    except OSError as error:
+        raise _common.ExperimentError(f"--design {args.design}: cannot be read ({error.strerror or error})") from None
     given = trained_rule(args.rule) if args.rule is not None else None  # read before any simulation
     labels = [(s, m) for s in seeds for m in masses]
     training = training_labels(seeds, masses, nominal_mass)

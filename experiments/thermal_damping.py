@@ -58,6 +58,10 @@ def damping_curves(gas_model: str, amplitudes, frequencies, tau: float) -> dict:
     }
 
 
+MAX_POINTS = 10_000  # frequencies of --points
+MAX_TAU = 1e6  # s, --tau (as [strut] thermal_time_constant)
+
+
 def frequency_grid(quick: bool, points: int = 41) -> tuple[np.ndarray, tuple[float, ...]]:
     """The run's excitation frequencies (Hz) and amplitudes (m): the full run spans 1e-4-10 Hz, from far below
     1/(2 pi tau) (isothermal) to far above it (adiabatic); `--quick` keeps four frequencies around the transition."""
@@ -77,8 +81,10 @@ def main(argv=None) -> int:
     p.add_argument("--points", type=int, default=41, help="number of log-spaced frequencies (>= 3; default 41)")
     args = p.parse_args(argv)
     _common.check_outputs(args)
-    if args.points < 3:
-        raise _common.ExperimentError(f"--points = {args.points} is outside the allowed range [3, inf)")
+    if not 3 <= args.points <= MAX_POINTS:
+        raise _common.ExperimentError(f"--points = {args.points} is outside the allowed range [3, {MAX_POINTS}]")
+    if not args.tau <= MAX_TAU:  # the range of [strut] thermal_time_constant; beyond it the loss factor underflows
+        raise _common.ExperimentError(f"--tau = {args.tau!r} s is outside the allowed range (0, {MAX_TAU:g}] s")
     frequencies, amplitudes = frequency_grid(args.quick, args.points)
 
     results = {name: damping_curves(name, amplitudes, frequencies, args.tau) for name in GAS_MODELS}

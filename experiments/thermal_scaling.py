@@ -17,10 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import jax
 
+from hpsjax import _scripts as scripts
 from hpsjax import design
+from hpsjax._files import atomic_write_text
 from hpsjax.gas import GasModel
 from hpsjax.strut import Strut
 
@@ -34,12 +37,13 @@ def study_with(reference_volume, quick: bool):
     return design.ride_study(HANDLING_DESIGN, strut=strut, duration=6.0 if quick else 10.0)
 
 
-def main() -> None:
+def main(argv=None) -> int:
     jax.config.update("jax_enable_x64", True)  # entry point: float64, as the design scripts
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = scripts.parser(__doc__.splitlines()[0], common=False)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--json", metavar="OUT")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    scripts.check_outputs(argparse.Namespace(json=None if args.json is None else Path(args.json)))
     t0 = time.perf_counter()
     studies = {ref: study_with(ref, args.quick) for ref in REFERENCE_VOLUMES}
     rows = []
@@ -83,9 +87,9 @@ def main() -> None:
         )
     print(f"wall time {out['wall_time_s']:.0f} s")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        atomic_write_text(args.json, json.dumps(out, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(scripts.run(main))

@@ -83,8 +83,10 @@ def write_together(writers: Mapping[str | os.PathLike[str], Callable[[Path], Non
     targets = [Path(path) for path in writers]
     temporaries: dict[Path, Path] = {}
     backups: dict[Path, Path | None] = {}
+    created: list[Path] = []  # folders made here, removed again (when empty) if the outputs are not written
     try:
         for target, write in zip(targets, writers.values(), strict=True):
+            created += _missing_folders(target)
             target.parent.mkdir(parents=True, exist_ok=True)
             temporaries[target] = _temporary(target)
             write(temporaries[target])
@@ -113,9 +115,26 @@ def write_together(writers: Mapping[str | os.PathLike[str], Callable[[Path], Non
                         else:
                             os.replace(backup, target)
                 raise
+    except BaseException:
+        for path in temporaries.values():
+            _discard(path)
+        for folder in sorted(set(created), key=lambda f: len(f.parts), reverse=True):
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only when empty
+        raise
     finally:
         for path in [*temporaries.values(), *(b for b in backups.values() if b is not None)]:
             _discard(path)
+
+
+def _missing_folders(target: Path) -> list[Path]:
+    """The folders above `target` that do not exist yet (those `mkdir(parents=True)` will make)."""
+    missing = []
+    folder = Path(target).parent
+    while not folder.exists() and folder != folder.parent:
+        missing.append(folder)
+        folder = folder.parent
+    return missing
 
 
 def existing_folder(target: Path) -> Path:

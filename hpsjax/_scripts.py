@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -23,9 +24,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def parser(description: str) -> argparse.ArgumentParser:
-    """An argument parser with the common options --json OUT, --plot DIR and --quick."""
+def parser(description: str, *, common: bool = True) -> argparse.ArgumentParser:
+    """An argument parser (errors in one line, exit status 2) with the common options --json OUT, --plot DIR and
+    --quick (`common=False`: without them, for a script with options of its own)."""
     p = _Parser(description=description)
+    if not common:
+        return p
     p.add_argument(
         "--json",
         metavar="OUT",
@@ -55,22 +59,69 @@ def positive_float(text: str) -> float:
     return value
 
 
-def check_outputs(args: argparse.Namespace) -> None:
-    """Fail early (before the computation) when the output locations cannot be written."""
+def _shown(path) -> str:
+    """A path for a message, its last 60 characters (a name of thousands must not make a message of thousands)."""
+    text = str(path)
+    return text if len(text) <= 60 else "..." + text[-60:]
+
+
+def _check_writable(option: str, path: Path, folder: Path) -> None:
+    if not os.access(folder, os.W_OK | os.X_OK):  # found now, not after the run
+        raise ScriptError(f"{option} {_shown(path)}: the folder {_shown(folder)} is not writable (permission denied)")
+
+
+def check_outputs(args: argparse.Namespace, inputs: dict[str, str | os.PathLike[str] | None] | None = None) -> None:
+    """Fail early (before the computation) when the output locations cannot be written, when the JSON would be
+    the --plot folder or a figure in it, or when an output is one of the `inputs` (what it is -> path), which it
+    would overwrite."""
+    plot = getattr(args, "plot", None)
+    for option, path in (("--json", args.json), ("--plot", plot)):
+        if path is not None and "\0" in str(path):
+            raise ScriptError(f"{option}: a file name cannot contain a NUL character")
+        try:
+            if path is not None:
+                os.stat(existing_folder(path.resolve()))  # a name longer than the system allows
+                path.exists()
+        except OSError as error:
+            raise ScriptError(f"{option} {_shown(path)}: {error.strerror or error}") from None
     if args.json is not None:
         if args.json.is_dir():
-            raise ScriptError(f"--json {args.json}: is a directory, expected a file name")
+            raise ScriptError(f"--json {_shown(args.json)}: is a directory, expected a file name")
         # missing folders are created when the file is written (after the run), so a failed run leaves none
         folder = existing_folder(args.json.resolve())
         if not folder.is_dir():
-            raise ScriptError(f"--json {args.json}: {folder} is not a directory")
-    if args.plot is not None and args.plot.exists() and not args.plot.is_dir():
-        raise ScriptError(f"--plot {args.plot}: exists and is not a directory")
-    if args.plot is not None:
+            raise ScriptError(f"--json {_shown(args.json)}: {_shown(folder)} is not a directory")
+        _check_writable("--json", args.json, folder)
+        if plot is not None and (
+            _same(args.json, plot) or (_same(args.json.parent, plot) and args.json.suffix.lower() == ".png")
+        ):
+            raise ScriptError(
+                f"--json {_shown(args.json)}: is the --plot folder or a figure in it: give a file outside it"
+            )
+        for what, source in (inputs or {}).items():
+            if source is not None and _same(args.json, Path(source)):
+                raise ScriptError(
+                    f"--json {_shown(args.json)}: is the {what}, an input, which the output would overwrite"
+                )
+    if plot is not None and plot.exists() and not plot.is_dir():
+        raise ScriptError(f"--plot {_shown(plot)}: exists and is not a directory")
+    if plot is not None:
+        folder = existing_folder(plot.resolve() / "figure.png")
+        if not folder.is_dir():
+            raise ScriptError(f"--plot {_shown(plot)}: {_shown(folder)} is not a directory")
+        _check_writable("--plot", plot, folder)
         from hpsjax.plot import PLOT_EXTRA, matplotlib_available
 
         if not matplotlib_available():
-            raise ScriptError(f"--plot {args.plot}: {PLOT_EXTRA}")
+            raise ScriptError(f"--plot {_shown(plot)}: {PLOT_EXTRA}")
+
+
+def _same(a: Path, b: Path) -> bool:
+    """Whether two paths name the same file or folder (equal absolute paths, or one existing file)."""
+    try:
+        return os.path.abspath(a) == os.path.abspath(b) or (a.exists() and b.exists() and os.path.samefile(a, b))
+    except (OSError, ValueError):
+        return False
 
 
 def write_json(path: Path | None, data: dict) -> None:

@@ -114,10 +114,13 @@ def _check_plotting(args: argparse.Namespace) -> None:
 
 def _simulate(args: argparse.Namespace) -> int:
     from hpsjax.config import ConfigError, load_config, run
+    from hpsjax.config.errors import cut
     from hpsjax.config.runner import (
+        check_not_inputs,
         make_payload,
         metrics_table,
         output_target,
+        road_file,
         run_warnings,
         same_file,
         write_outputs,
@@ -128,11 +131,21 @@ def _simulate(args: argparse.Namespace) -> int:
         if args.design is not None:
             from hpsjax.design import read_design_strut
 
+            where = f"--design: design file {cut(args.design)}"
+            if "\0" in args.design:
+                raise ConfigError("--design: a file name cannot contain a NUL character")
             try:
                 strut = read_design_strut(args.design)
+            except UnicodeDecodeError as error:
+                raise ConfigError(
+                    f"{where}: not UTF-8 text (byte {error.object[error.start]:#04x} at offset {error.start})"
+                ) from None
+            except RecursionError:
+                raise ConfigError(f"{where}: cannot be read as JSON (nested too deeply)") from None
             except ValueError as error:
                 raise ConfigError(f"--design: {error}") from None
         spec = load_config(args.config, strut=strut)
+        check_not_inputs(outputs, {"road profile file ([road] path)": road_file(spec)})
         trajectory, metrics = run(spec)
         return spec, trajectory, metrics, run_warnings(spec, metrics, trajectory)
 
@@ -142,6 +155,8 @@ def _simulate(args: argparse.Namespace) -> int:
         _check_plotting(args)
         if json_path is not None and plot_path is not None and same_file(json_path, plot_path):
             raise ConfigError(f"--json and --plot name the same file {args.json!r}: give two files")
+        outputs = {"--json": json_path, "--plot": plot_path}
+        check_not_inputs(outputs, {"configuration file": args.config, "--design file": args.design})
         spec, trajectory, metrics, warnings = _in_worker(compute)
         payload = make_payload(spec, metrics, warnings, trajectory)
         write_outputs(spec, trajectory, payload, json_path=json_path, plot_path=plot_path)
@@ -158,6 +173,10 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# the figures `hpsjax optimise --plot DIR` writes into DIR (those that apply to the study)
+OPTIMISE_FIGURES = ("time_histories.png", "landscape.png", "loads.png")
+
+
 def _save_png(fig, temporary) -> None:
     fig.savefig(temporary, format="png", dpi=110, bbox_inches="tight")
 
@@ -171,12 +190,21 @@ def _optimise(args: argparse.Namespace) -> int:
     from hpsjax._files import write_together
     from hpsjax.config import ConfigError
     from hpsjax.config.design import load_design
-    from hpsjax.config.runner import output_folder, output_target
+    from hpsjax.config.errors import cut
+    from hpsjax.config.runner import check_not_inputs, output_folder, output_target, road_file, same_file
 
     def compute():
         d = load_design(args.config)
+        check_not_inputs(outputs, {"road profile file ([road] path)": road_file(d.run)})
         study, values = d.study, d.values
         summary, result = design.run_study(study, steps=values["steps"], grid=values["grid"] or None)
+        reached = {**result.design, "objective": result.objective}
+        bad = next(((k, float(v)) for k, v in reached.items() if not np.isfinite(v)), None)
+        if bad is not None:  # a box with designs that cannot run (a gas used up, an unstable time step): no result
+            raise ConfigError(
+                f"[design] variables: the optimisation reached {bad[0]} = {bad[1]!r} (the simulation of a design "
+                "in the box failed): narrow the bounds to designs that can run"
+            )
         loads = None
         if d.loads is not None:
             masses = d.loads.sample(values["loads"], seed=values["load_seed"])
@@ -196,6 +224,16 @@ def _optimise(args: argparse.Namespace) -> int:
         json_path = None if args.json is None else output_target("--json", args.json)
         folder = None if args.plot is None else output_folder("--plot", args.plot)
         _check_plotting(args)
+        figure_paths = {} if folder is None else {name: folder / name for name in OPTIMISE_FIGURES}
+        if json_path is not None and folder is not None:
+            clash = same_file(json_path, folder) or any(same_file(json_path, p) for p in figure_paths.values())
+            if clash:
+                raise ConfigError(
+                    f"--json {cut(repr(args.json))} is the --plot folder or one of its figures "
+                    f"({', '.join(OPTIMISE_FIGURES)}): give a JSON file outside them"
+                )
+        outputs = {"--json": json_path} | {f"--plot figure {name}": p for name, p in figure_paths.items()}
+        check_not_inputs(outputs, {"configuration file": args.config})
         study, summary, result, loads = _in_worker(compute)
     except ConfigError as error:
         print(f"hpsjax optimise: error: {error}", file=sys.stderr)

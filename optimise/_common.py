@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import jax
 
-from hpsjax._scripts import check_outputs, parser, run, table, write_json
+from hpsjax._scripts import ScriptError, check_outputs, parser, run, table, write_json
 
 # Entry points choose float64 (the library never changes JAX's global configuration).
 jax.config.update("jax_enable_x64", True)
@@ -16,4 +16,4 @@ def main_guard(main) -> int:
     return run(lambda argv: main() or 0)
 
 
-__all__ = ["check_outputs", "main_guard", "parser", "table", "write_json"]
+__all__ = ["ScriptError", "check_outputs", "main_guard", "parser", "table", "write_json"]

@@ -130,6 +130,9 @@ def montecarlo(
     return out
 
 
+MAX_LOADS = 100_000  # sampled loads of --loads (as the configurations' [design] loads)
+
+
 def main() -> None:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--loads", type=int, help="number of sampled loads (default 64 quick, 1024 full)")
@@ -143,8 +146,8 @@ def main() -> None:
     args = p.parse_args()
     full = args.vehicle == "full"
     n_loads = ((16 if full else 64) if args.quick else (128 if full else 1024)) if args.loads is None else args.loads
-    if n_loads < 2:
-        raise ValueError(f"--loads = {n_loads} must be at least 2")
+    if not 2 <= n_loads <= MAX_LOADS:
+        raise ValueError(f"--loads = {n_loads} is outside the allowed range [2, {MAX_LOADS}]")
     _common.check_outputs(args)
     t0, cpu0, load0 = time.perf_counter(), time.process_time(), os.getloadavg()[0]
     prefix = "full_vehicle_" if full else ""

@@ -142,6 +142,7 @@ def main() -> None:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--vehicle", choices=VEHICLES, default="roll-plane", help="vehicle model (default roll-plane)")
     args = p.parse_args()
+    _common.check_outputs(args)
     summary = run(args.quick, args.plot, args.vehicle)
     print(report(summary, "handling"))
     print(

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import _common
@@ -109,16 +110,35 @@ def run(
     return summary
 
 
+def read_handling(path: str) -> dict:
+    """The handling design of an `optimise/handling.py --json` file; `ScriptError` (one line) if it is not one."""
+    try:
+        h = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
+        raise _common.ScriptError(f"--handling {path}: cannot be read as JSON ({error})") from None
+    keys = ("accumulator_1_volume_m3", "damper_1_coefficient_N_s_per_m")
+    values = h.get(keys[0]) if isinstance(h, dict) else None, h.get(keys[1]) if isinstance(h, dict) else None
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in values):
+        raise _common.ScriptError(
+            f"--handling {path}: expected the JSON of optimise/handling.py --json, with {keys[0]} (m^3) and "
+            f"{keys[1]} (N s/m), numbers > 0"
+        )
+    return {"accumulator_1_volume": float(values[0]), "damper_1_coefficient": float(values[1])}
+
+
 def main() -> None:
     p = _common.parser(__doc__.splitlines()[0])
     p.add_argument("--handling", metavar="JSON", help="handling result (optimise/handling.py --json)")
     p.add_argument("--vehicle", choices=handling.VEHICLES, default="roll-plane", help="vehicle model")
     args = p.parse_args()
-    h = json.loads(Path(args.handling).read_text()) if args.handling else handling.run(args.quick, vehicle=args.vehicle)
-    handling_design = {
-        "accumulator_1_volume": h["accumulator_1_volume_m3"],
-        "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"],
-    }
+    _common.check_outputs(args, {"--handling file": args.handling})
+    handling_design = read_handling(args.handling) if args.handling else None
+    if handling_design is None:
+        h = handling.run(args.quick, vehicle=args.vehicle)
+        handling_design = {
+            "accumulator_1_volume": h["accumulator_1_volume_m3"],
+            "damper_1_coefficient": h["damper_1_coefficient_N_s_per_m"],
+        }
     summary = run(args.quick, handling_design, args.plot, args.vehicle)
     print(handling.report(summary, "ride"))
     print(

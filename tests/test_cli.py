@@ -568,3 +568,165 @@ def test_script_outputs_in_missing_folders_are_accepted_and_created_only_when_wr
     (tmp_path / "file").write_text("")
     with pytest.raises(ScriptError, match="is not a directory"):
         check_outputs(argparse.Namespace(json=tmp_path / "file" / "out.json", plot=None))
+
+
+# ----- outputs that would destroy inputs or be lost, found before the run ---------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("arguments", "key"),
+    [
+        (["simulate", "run.toml", "--json", "run.toml"], "--json 'run.toml': is the configuration file"),
+        (["simulate", "run.toml", "--plot", "./run.toml"], "--plot 'run.toml': is the configuration file"),
+        (["simulate", "run.toml", "--json", "link.toml"], "--json 'link.toml': is the configuration file"),
+        (["simulate", "run.toml", "--design", "d.json", "--json", "d.json"], "is the --design file"),
+        (["simulate", "csv.toml", "--json", "profile.csv"], "is the road profile file ([road] path)"),
+        (["optimise", "run.toml", "--json", "run.toml"], "--json 'run.toml': is the configuration file"),
+    ],
+)
+def test_an_output_never_overwrites_an_input(arguments, key, tmp_path, capsys, monkeypatch):
+    # `hpsjax simulate run.toml --json run.toml` ran and replaced the configuration with its JSON (likewise the
+    # road's CSV and the design file); now refused before the run, every input as it was
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "run.toml").write_text(BUMP)
+    (tmp_path / "link.toml").symlink_to(tmp_path / "run.toml")
+    (tmp_path / "d.json").write_text("{}")
+    (tmp_path / "profile.csv").write_text("0,0\n1,0.01\n2,0\n")
+    (tmp_path / "csv.toml").write_text(
+        edited(BUMP, "road", height=None, length=None, start=None, kind='"csv"', path='"profile.csv"')
+    )
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert main(arguments) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and key in err and len(err) < 400, err
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_run_config_refuses_to_overwrite_its_configuration(tmp_path):
+    path = write(tmp_path, BUMP)
+    with pytest.raises(ConfigError, match=r"--json .*: is the configuration file"):
+        run_config(path, json_path=path)
+    assert path.read_text() == BUMP
+
+
+@pytest.mark.parametrize("json_name", ["figs", "figs/loads.png", "figs/time_histories.png"])
+def test_optimise_refuses_a_json_that_is_the_plot_folder_or_a_figure(json_name, tmp_path, capsys, monkeypatch):
+    # `--json figs --plot figs` ran the whole study and then failed, leaving an empty folder; `--json
+    # figs/loads.png` silently lost the JSON under the figure (exit 0)
+    monkeypatch.chdir(tmp_path)
+    config = str(ROOT / "configs" / "design_ride.toml")
+    assert main(["optimise", config, "--json", json_name, "--plot", "figs"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "is the --plot folder or one of its figures" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["simulate", "run.toml", "--json", "ro/out.json"],
+        ["simulate", "run.toml", "--plot", "ro/deeper/out.png"],
+        ["optimise", "run.toml", "--plot", "ro/figures"],
+    ],
+)
+def test_an_output_folder_that_cannot_be_written_is_refused_before_the_run(arguments, tmp_path, capsys, monkeypatch):
+    # a read-only folder (chmod 555, for a user other than root) failed only when the outputs were written, after
+    # the run; os.access is what the check asks (root may write anywhere, so the test answers for it)
+    import os
+
+    from hpsjax.config import runner
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "run.toml").write_text(BUMP)
+    (tmp_path / "ro").mkdir()
+    real = os.access
+    monkeypatch.setattr(runner.os, "access", lambda p, mode, **k: Path(p).name != "ro" and real(p, mode, **k))
+    assert main(arguments) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "the folder 'ro' is not writable" in err, err
+    assert list((tmp_path / "ro").iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("content", "name", "key"),
+    [
+        (b"\xff\xfe{}", "d.json", "design file d.json: not UTF-8 text (byte 0xff at offset 0)"),
+        (b"[" * 100_000 + b"]" * 100_000, "d.json", "design file d.json: cannot be read as JSON (nested too deeply)"),
+        (None, "a\0b.json", "--design: a file name cannot contain a NUL character"),
+    ],
+)
+def test_a_bad_design_file_is_named(content, name, key, tmp_path, capsys, monkeypatch):
+    # these were "--design: 'utf-8' codec can't decode ...", "the configuration is nested too deeply" and
+    # "--design: embedded null byte"
+    monkeypatch.chdir(tmp_path)
+    if content is not None:
+        (tmp_path / name).write_bytes(content)
+    assert main(["simulate", str(CONFIGS / "bump.toml"), "--design", name]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and key in err, err
+
+
+DESIGN_VARIABLES = (
+    'variables = { "strut.accumulator_volumes[1]" = [1e-4, 1e-3], "strut.damper_coefficients[1]" = [1000.0, 15000.0] }'
+)
+
+
+@pytest.mark.parametrize(
+    ("variables", "base", "message"),
+    [
+        (
+            'variables = { "vehicle.tyre_stiffness" = [1e5, 1e300] }',
+            {},
+            r"'vehicle.tyre_stiffness' = \[100000.0, 1e\+300\]: the upper bound 1e\+300 N/m is outside "
+            r"the allowed range of \[vehicle\] tyre_stiffness, \[1, 1e12\] N/m",
+        ),
+        (
+            'variables = { "strut.accumulator_volumes[0]" = [1e-9, 1e-8] }',
+            {},
+            r"the lower bound 1e-09 m\^3 is outside the allowed range of \[strut\] accumulator_volumes",
+        ),
+        (
+            'variables = { "strut.accumulator_volumes[0]" = [1e-7, 2e-7] }',
+            {"valve3_open": "false", "accumulator_volumes": "[3e-4, 4e-4]"},
+            r": the start design \(the box centre, strut.accumulator_volumes\[0\] = 1.414e-07\) cannot run: "
+            r".*accumulator 1 alone holds 1.414e-07 m\^3",
+        ),
+    ],
+)
+def test_design_bounds_that_cannot_run_are_refused_before_the_optimisation(variables, base, message, tmp_path):
+    # such boxes ran the whole study to a NaN optimum: exit 0 with NaN in the JSON, or a traceback (ValueError:
+    # cannot write the non-finite value nan to TOML)
+    from hpsjax.config.design import load_design
+
+    text = edited((CONFIGS / "design_ride.toml").read_text(), "strut", **base).replace(DESIGN_VARIABLES, variables)
+    with pytest.raises(ConfigError, match=r"^\[design\] variables.*" + message):
+        load_design(write(tmp_path, text))
+
+
+def test_a_non_finite_optimum_is_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    # a box whose designs fail in the run (here: the study's result made NaN) ended in a traceback from
+    # strut_toml, or exited 0 with NaN in the JSON
+    from types import SimpleNamespace
+
+    from hpsjax import design
+
+    def nan_study(study, **kwargs):
+        return {}, SimpleNamespace(design={k: float("nan") for k in study.box.centre()}, objective=float("nan"))
+
+    monkeypatch.setattr(design, "run_study", nan_study)
+    code = main(["optimise", str(CONFIGS / "design_ride.toml"), "--json", str(tmp_path / "o.json")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "[design] variables: the optimisation reached" in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_write_removes_the_folders_it_made(tmp_path):
+    from hpsjax._files import write_together
+
+    def fail(temporary):
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError):
+        write_together({tmp_path / "a" / "b" / "o.json": lambda t: t.write_text("{}"), tmp_path / "c" / "o.png": fail})
+    assert list(tmp_path.iterdir()) == []

@@ -1,8 +1,10 @@
 """The experiment scripts: their physics at reduced size, their JSON schema and their command-line errors."""
 
 import json
+import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -207,3 +209,108 @@ def _common_run(main, args):
     import _common
 
     return _common.run(main, args)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Outputs and options refused before any computation
+
+
+def test_script_outputs_that_would_be_lost_or_destroy_an_input_are_refused(tmp_path, monkeypatch):
+    """`--json figs --plot figs` wrote the JSON as a file `figs` and then failed to make the folder (exit 2 after
+    the run, the JSON left behind); `--json figs/ijcrt_tables.png --plot figs` lost the JSON under the figure
+    (exit 0); an output named like an input (`--design`, `--rule`, `--handling`) replaced it; a read-only folder
+    failed after the run; a 300-character name gave a 700-character message."""
+    import argparse
+    import os
+
+    from hpsjax import _scripts
+    from hpsjax._scripts import ScriptError, check_outputs
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "rule.json").write_text("{}")
+    (tmp_path / "ro").mkdir()
+    real = os.access
+    monkeypatch.setattr(_scripts.os, "access", lambda p, mode, **k: Path(p).name != "ro" and real(p, mode, **k))
+    cases = [
+        ({"json": "figs", "plot": "figs"}, "is the --plot folder or a figure in it"),
+        ({"json": "figs/ijcrt_tables.png", "plot": "figs"}, "is the --plot folder or a figure in it"),
+        ({"json": "./rule.json", "plot": None}, "is the --rule file, an input"),
+        ({"json": "ro/out.json", "plot": None}, "ro is not writable (permission denied)"),
+        ({"json": None, "plot": "ro/figures"}, "ro is not writable (permission denied)"),
+        ({"json": "x" * 300 + ".json", "plot": None}, "File name too long"),
+        ({"json": None, "plot": "y" * 300}, "File name too long"),
+    ]
+    for paths, message in cases:
+        args = argparse.Namespace(**{k: None if v is None else Path(v) for k, v in paths.items()})
+        with pytest.raises(ScriptError, match=re.escape(message)) as error:
+            check_outputs(args, {"--rule file": "rule.json"})
+        assert len(str(error.value)) < 200
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ro", "rule.json"]
+
+
+@pytest.mark.parametrize(
+    ("script", "args", "word"),
+    [
+        ("thermal_damping", ["--quick", "--tau", "1e308"], "--tau = 1e+308 s is outside the allowed range (0, 1e+06]"),
+        ("thermal_damping", ["--points", "100000000000"], "--points = 100000000000 is outside the allowed range"),
+        ("gas_models_design", ["--quick", "--models", ""], "--models: expected comma-separated gas models"),
+        ("semi_active", ["--quick", "--seeds", ""], "--seeds expects comma-separated numbers, got ''"),
+        ("semi_active", ["--quick", "--check-sprung-masses", ""], "--check-sprung-masses (kg)"),
+        ("driver_courses", ["--quick", "--gain", "-1"], "argument --gain: gain = -1.0"),
+        ("driver_courses", ["--quick", "--lag-time", "nan"], "argument --lag-time"),
+        ("driver_courses", ["--quick", "--json", "."], "--json .: is a directory"),
+        ("thermal_scaling", ["--quick", "--json", "."], "--json .: is a directory"),
+        ("benchmark", ["--quick", "--repeats", "0"], "--repeats = 0 is outside the allowed range [1, inf)"),
+        ("benchmark", ["--quick", "--grad16-batch", "-1"], "--grad16-batch = -1 (loads) is outside"),
+    ],
+)
+def test_script_options_refused_in_one_line_before_any_run(script, args, word, capsys, tmp_path, monkeypatch):
+    """These ran (a NaN table and a failed JSON after the run for --tau 1e308; the defaults for an empty list;
+    hours of frequencies), ended in a traceback (driver_courses' driver values and outputs), or wrote nowhere
+    until the end (thermal_scaling --json .)."""
+    import importlib
+
+    import _common
+
+    monkeypatch.chdir(tmp_path)
+    module = importlib.import_module(script)
+    start = time.perf_counter()
+    assert _common.run(module.main, args) == 2
+    assert time.perf_counter() - start < 2.0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and word in err[0], err
+    assert list(tmp_path.iterdir()) == []
+
+
+OPTIMISE = EXPERIMENTS.parent / "optimise"
+
+
+@pytest.mark.parametrize(
+    ("script", "args", "word"),
+    [
+        ("design_4s4", ["--quick", "--loads", "99999999999"], "--loads = 99999999999 is outside the allowed range"),
+        ("ride", ["--quick", "--handling", "list.json"], "--handling list.json: expected the JSON of"),
+        ("ride", ["--quick", "--handling", "h.json", "--json", "h.json"], "is the --handling file, an input"),
+        ("handling", ["--quick", "--json", "."], "--json .: is a directory"),
+    ],
+)
+def test_optimise_script_options_refused_in_one_line_before_any_run(script, args, word, capsys, tmp_path, monkeypatch):
+    """--loads had no upper bound; `ride.py --handling` of a list was a traceback (TypeError), of a file it then
+    overwrote with --json; handling.py and ride.py checked no output before their runs."""
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "list.json").write_text("[1, 2]")
+    (tmp_path / "h.json").write_text('{"accumulator_1_volume_m3": 3e-4, "damper_1_coefficient_N_s_per_m": 5e3}')
+    before = {p.name: p.read_text() for p in tmp_path.iterdir()}
+    monkeypatch.syspath_prepend(str(OPTIMISE))
+    for name in ("_common", "handling", "ride", "design_4s4"):  # optimise/_common, not experiments/_common
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    module = importlib.import_module(script)
+    monkeypatch.setattr(sys, "argv", [f"{script}.py", *args])
+    start = time.perf_counter()
+    assert module._common.main_guard(module.main) == 2
+    assert time.perf_counter() - start < 2.0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and word in err[0], err
+    assert {p.name: p.read_text() for p in tmp_path.iterdir()} == before
