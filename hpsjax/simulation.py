@@ -725,7 +725,7 @@ _simulate_jit = jax.jit(_simulate, static_argnames=("controller", "outputs", "ch
 
 class SimulationWarning(UserWarning):
     """A run of `simulate` reached a state that is not physical (a non-finite value, a gas volume <= 0, a valve
-    opening outside [0, 1], a negative absolute oil pressure: cavitation, which the model does not have) or a
+    opening outside [0, 1], a negative absolute oil pressure: cavitation, which the model does not represent) or a
     controller asked for valve openings outside [0, 1] (saturated)."""
 
 
@@ -794,7 +794,7 @@ def _run_warnings(trajectory: Trajectory, dt: float, n_struts: int, controlled: 
                 out.append(
                     f"simulate: the oil pressure in {name}'s cylinder fell to {p[k] / 1e6:.3g} MPa absolute at "
                     f"t = {k * dt:.4g} s (below 0 for {below.sum() * dt:.3g} s in all, from t = "
-                    f"{int(np.argmax(below)) * dt:.4g} s): the oil would cavitate, which the model does not have, "
+                    f"{int(np.argmax(below)) * dt:.4g} s): the oil would cavitate (the model has no cavitation), "
                     "so the strut force there is not physical (lower the rebound damping, a milder input or a higher "
                     "static pressure)"
                 )

@@ -4,7 +4,7 @@
   study's run or any trajectory;
 - leaving the models' validated envelope (gas pressure and temperature outside the gas models' validated range,
   body roll or pitch beyond the small-angle kinematics: near rollover), and, in a trajectory that keeps the
-  cylinder pressure, a negative absolute oil pressure (cavitation, which the model does not have);
+  cylinder pressure, a negative absolute oil pressure (cavitation, which the model does not represent);
 - a run that is not finite or not physical from some step on (`hpsjax.simulation.first_fault`);
 - an optimum at a bound of the box (the best design may lie outside it);
 - a static damping ratio or body natural frequency outside the usual range;

@@ -211,7 +211,7 @@ def contact_statistics(history: dict, dt: float) -> dict:
 
     Each group of statistics where its outputs are in `history` (cheap reductions, traceable); with more of the
     history, more:
-    - `cylinder_pressure` (W, N): the oil's cavitation, which the model does not have: per strut the time with a
+    - `cylinder_pressure` (W, N): the oil's cavitation, which the model does not represent: per strut the time with a
       negative absolute cylinder pressure (`cavitation_time`, s), how often (`cavitation_episodes`), the minimum
       pressure (`min_cylinder_pressure`, Pa) and when (`min_cylinder_pressure_time`, s), and with `strut_force`
       the strut force then (`strut_force_at_min_cylinder_pressure`, N);
