@@ -71,6 +71,22 @@ def as_numbers(name: str, value: Any, unit: str, *, allowed: str = "(-inf, inf)"
     return _numbers(name, value, unit, allowed)
 
 
+def check_real(name: str, value: Any, unit: str) -> None:
+    """Raise `TypeError` naming the parameter unless `value` is a real number or an array of them (text, `None`,
+    booleans, complex numbers, dicts are refused); an array's dtype is read without copying it to the host, so a
+    large signal on an accelerator costs nothing. Nothing for tracers (their dtype is checked by JAX)."""
+    if not is_concrete(value):
+        return
+    dtype = getattr(value, "dtype", None)
+    if isinstance(value, (jax.Array, np.ndarray)) and dtype is not None:
+        if not (jax.numpy.issubdtype(dtype, jax.numpy.floating) or jax.numpy.issubdtype(dtype, jax.numpy.integer)):
+            raise TypeError(
+                f"{name} = {short_repr(value)} is not a number: expected real values (dtype {dtype} given) {unit}"
+            )
+        return
+    _numbers(name, value, unit, "(-inf, inf)")
+
+
 def check_flag(name: str, value: Any) -> None:
     """Raise `TypeError` unless `value` is a boolean (a static switch: "no" or 0 would be read as a truth value)."""
     if not isinstance(value, (bool, np.bool_)):
@@ -200,6 +216,7 @@ __all__ = [
     "check_flag",
     "check_positive",
     "check_range",
+    "check_real",
     "check_seed",
     "check_unit_interval",
     "check_window",

@@ -45,7 +45,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from hpsjax._checks import check_positive, check_range
+from hpsjax._checks import check_positive, check_range, short_repr
 
 
 @jax.tree_util.register_dataclass
@@ -127,6 +127,23 @@ def _sinc(u):
     return jnp.where(small, series, jnp.sin(safe) / safe)
 
 
+def _check_driver(driver, speed) -> None:
+    """`TypeError` unless `driver` is a `PreviewDriver`; its ranges and the speed (> 0: the preview horizon is
+    D/V) when they are concrete (a zero lag or speed would steer with NaN, a negative speed with nonsense)."""
+    if not isinstance(driver, PreviewDriver):
+        raise TypeError(f"driver = {short_repr(driver)} is not a driver: expected an hpsjax.driver.PreviewDriver")
+    driver.validate()
+    check_positive("speed", speed, "m/s")
+
+
+def _check_path(path) -> None:
+    if not callable(getattr(path, "lateral_error", None)):
+        raise TypeError(
+            f"path = {short_repr(path)} is not a path: expected one with lateral_error(x, y), e.g. "
+            "hpsjax.manoeuvre.Path or CircularPath"
+        )
+
+
 def predicted_point(driver: PreviewDriver, x, y, yaw, lateral_velocity, yaw_rate, speed):
     """Where the vehicle will be after the preview time, holding its body-axis velocity (V, v) and yaw rate r.
 
@@ -137,6 +154,7 @@ def predicted_point(driver: PreviewDriver, x, y, yaw, lateral_velocity, yaw_rate
     sinc u = sin(u)/u (so that a car travelling along a circle predicts a point on it). Returns
     (x_pred, y_pred, D) in m.
     """
+    _check_driver(driver, speed)
     speed = jnp.asarray(speed, dtype=float)
     distance = jnp.sqrt((speed * driver.preview_time) ** 2 + driver.min_preview_distance**2)
     horizon = distance / speed
@@ -168,6 +186,7 @@ def steering_angle(driver: PreviewDriver, path, x, y, yaw, lateral_velocity, yaw
     Returns:
         δ_dem in rad, |δ_dem| <= max_steer.
     """
+    _check_path(path)
     x_p, y_p, distance = predicted_point(driver, x, y, yaw, lateral_velocity, yaw_rate, speed)
     error = path.lateral_error(x_p, y_p)
     # a hard clip, not a smooth tanh: with the incremental law any curvature of the limiter below the lock
@@ -184,6 +203,9 @@ def state_rate(driver: PreviewDriver, state, path, x, y, yaw, lateral_velocity, 
 
 def steering_wheel_angle(driver: PreviewDriver, road_wheel_angle) -> jax.Array:
     """Steering-wheel angle i_s δ in rad."""
+    if not isinstance(driver, PreviewDriver):
+        raise TypeError(f"driver = {short_repr(driver)} is not a driver: expected an hpsjax.driver.PreviewDriver")
+    check_range("road_wheel_angle", road_wheel_angle, "rad")
     return driver.steering_ratio * road_wheel_angle
 
 

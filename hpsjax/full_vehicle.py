@@ -63,13 +63,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import warnings
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hpsjax._checks import check_allocation, check_positive, check_range, is_concrete, short_repr
+from hpsjax._checks import as_numbers, check_allocation, check_positive, check_range, is_concrete, short_repr
 from hpsjax.strut import Charge, Strut, charge, cylinder_pressure, end_stop_energy, end_stop_force
 from hpsjax.tyre import MagicFormulaTyre, default_tyre, slip_angle_rate
 from hpsjax.vehicle import DEFENDER_110_DATA, GRAVITY
@@ -808,6 +809,50 @@ def road_excitation(
     )
 
 
+def _full_history(function: str, trajectory, needed: tuple[str, ...]) -> dict:
+    """The history of a full-vehicle `trajectory`, or a `TypeError` for anything else (a quarter-car or roll-plane
+    trajectory, whose body has 1 or 2 coordinates, not 3) and a `ValueError` naming the outputs that `function`
+    reads and `simulate(..., outputs=...)` dropped."""
+    history = getattr(trajectory, "history", None)
+    if not isinstance(history, dict):
+        raise TypeError(f"trajectory = {short_repr(trajectory)} is not a Trajectory of hpsjax.simulate")
+    setup = getattr(trajectory, "setup", None)
+    body = next((np.shape(history[k]) for k in ("body_position", "body_acceleration") if k in history), None)
+    kind = None
+    if setup is not None and not isinstance(setup, FullSetup):
+        kind = type(getattr(setup, "vehicle", setup)).__name__
+    elif body is not None and (len(body) < 2 or body[-2] != 3):
+        kind = f"vehicle of {body[-2] if len(body) >= 2 else 0} body coordinate(s)"
+    if kind is not None:
+        raise TypeError(
+            f"{function}: the trajectory is of a {kind}, not of a full vehicle: simulate an "
+            "hpsjax.full_vehicle.FullVehicle (hpsjax.simulation.summary_metrics reduces the other vehicles)"
+        )
+    missing = [name for name in needed if name not in history]
+    if missing:
+        raise ValueError(
+            f"{function}: the trajectory lacks the outputs {missing}, which it reads: keep them in "
+            "simulate(..., outputs=...) (or outputs=None, every output)"
+        )
+    return history
+
+
+_SUMMARY_OUTPUTS = (
+    "body_acceleration",
+    "body_position",
+    "body_velocity",
+    "compression",
+    "end_stop_force",
+    "gas_pressure",
+    "gas_temperature",
+    "gas_volume",
+    "lateral_acceleration",
+    "lateral_tyre_force",
+    "tyre_force",
+    "yaw_rate",
+)
+
+
 def course_metrics(
     trajectory,
     course,
@@ -827,8 +872,16 @@ def course_metrics(
         vehicle_length: the body's length, m.
         reference_to_front: distance from the CG to the front of the body, m (default: the footprint's centre).
     """
-    h = trajectory.history
+    from hpsjax.manoeuvre import Course
+
+    h = _full_history("course_metrics", trajectory, ("planar_position", "body_position"))
+    if not isinstance(course, Course):
+        raise TypeError(
+            f"course = {short_repr(course)} is not an hpsjax.manoeuvre.Course: e.g. double_lane_change_course()"
+        )
     x, y, yaw = h["planar_position"][..., 0, :], h["planar_position"][..., 1, :], h["planar_position"][..., 2, :]
+    if is_concrete(x):
+        _check_course_reached(np.asarray(x), course)
     result = course.evaluate(x, y, yaw, vehicle_width, vehicle_length, reference_to_front)
     roll = h["body_position"][..., 1, :]
     on_course = ((x >= 0.0) & (x <= course.course_length)).astype(roll.dtype)
@@ -839,6 +892,30 @@ def course_metrics(
         "rms_roll_on_course": jnp.sqrt(jnp.sum(on_course * roll**2, axis=-1) / jnp.sum(on_course, axis=-1)),
         "peak_roll_on_course": jnp.max(on_course * jnp.abs(roll), axis=-1),
     }
+
+
+def _check_course_reached(x: np.ndarray, course) -> None:
+    """A run whose CG never comes onto the course (0 <= X <= its length) has no roll on it to average (NaN): a
+    `ValueError`; one that ends before the course's end has struck only the cones it passed: a warning."""
+    on = (x >= 0.0) & (x <= course.course_length)
+    if not np.all(np.any(on, axis=-1)):
+        raise ValueError(
+            f"trajectory: the CG's X ranges over [{float(np.min(x)):.4g}, {float(np.max(x)):.4g}] m and never comes "
+            f"onto the course, [0, {course.course_length:g}] m: nothing to measure (start the run before the course "
+            "and drive it through)"
+        )
+    reached = float(np.min(np.max(x, axis=-1)))
+    end = float(course.gates[-1].exit)
+    last_step = float(np.max(np.abs(x[..., -1] - x[..., -2]))) if x.shape[-1] > 1 else 0.0
+    if reached + last_step < end:  # a run that ends on the exit, to within its last step, has driven the course
+        from hpsjax.simulation import SimulationWarning
+
+        warnings.warn(
+            f"course_metrics: the run ends with the CG at X = {reached:.4g} m, before the course's end at X = "
+            f"{end:g} m: the metrics cover only the part driven (lengthen the run)",
+            SimulationWarning,
+            stacklevel=3,
+        )
 
 
 def _weighted_slope(x, y, weight):
@@ -873,6 +950,24 @@ def circle_metrics(trajectory, circle, dt: float, *, lateral_acceleration_range=
         lateral_acceleration_range: (lowest, highest) a_y used, m/s^2.
         start_time: samples before it (the entry into the circle) are left out, s.
     """
+    from hpsjax.manoeuvre import SteadyStateCircle
+
+    h = _full_history(
+        "circle_metrics", trajectory, ("yaw_rate", "lateral_acceleration", "steering_angle", "planar_position")
+    )
+    if not isinstance(circle, SteadyStateCircle):
+        raise TypeError(f"circle = {short_repr(circle)} is not an hpsjax.manoeuvre.SteadyStateCircle")
+    if getattr(trajectory, "setup", None) is None:
+        raise TypeError("circle_metrics: the trajectory has no setup (its vehicle's wheelbase): pass simulate's own")
+    check_positive("dt", dt, "s", shape=())
+    if is_concrete(lateral_acceleration_range):
+        bounds = as_numbers("lateral_acceleration_range", lateral_acceleration_range, "m/s^2")
+        if bounds.shape != (2,) or np.isnan(bounds).any() or not bounds[0] < bounds[1]:
+            raise ValueError(
+                f"lateral_acceleration_range = {short_repr(lateral_acceleration_range)} m/s^2 is outside the allowed "
+                "range: (lowest, highest) with lowest < highest (either may be infinite)"
+            )
+    check_range("start_time", start_time, "s", lower=0.0, lower_inclusive=True, shape=())
     h = trajectory.history
     n = h["yaw_rate"].shape[-1]
     time = dt * jnp.arange(n)
@@ -883,6 +978,14 @@ def circle_metrics(trajectory, circle, dt: float, *, lateral_acceleration_range=
     wheelbase = trajectory.setup.vehicle.wheelbase
     low, high = lateral_acceleration_range
     used = ((time >= start_time) & (ay >= low) & (ay <= high)).astype(ay.dtype)
+    if is_concrete(used):
+        fewest = int(np.min(np.sum(np.asarray(used), axis=-1)))
+        if fewest < 2:  # a slope needs two samples: fewer give 0/0 (NaN) and an empty span
+            raise ValueError(
+                f"lateral_acceleration_range = ({float(low):g}, {float(high):g}) m/s^2 with start_time = "
+                f"{float(start_time):g} s selects {fewest} sample(s) of the run (t <= {(n - 1) * float(dt):g} s, a_y "
+                f"from {float(jnp.min(ay)):.4g} to {float(jnp.max(ay)):.4g} m/s^2): at least 2 are needed"
+            )
     x, y = h["planar_position"][..., 0, :], h["planar_position"][..., 1, :]
     deviation = jnp.abs(jnp.hypot(x, y - circle.turn * circle.radius) - circle.radius)
     return {
@@ -950,7 +1053,9 @@ def per_corner_metrics(trajectory) -> dict:
     Keys: `max_compression`, `max_extension` (m), `min_tyre_force` (N, vertical), `peak_gas_pressure` (Pa, over the
     two accumulators), `peak_gas_temperature` (K).
     """
-    h = trajectory.history
+    h = _full_history(
+        "per_corner_metrics", trajectory, ("compression", "tyre_force", "gas_pressure", "gas_temperature")
+    )
     comp = h["compression"]
     return {
         "max_compression": jnp.max(comp, axis=-1),
@@ -964,8 +1069,22 @@ def per_corner_metrics(trajectory) -> dict:
 def seat_acceleration(trajectory, seat_position):
     """Vertical acceleration at a seat at (x, y) from the CG (m; x forward, y left), from heave, roll and pitch:
     a = w' + y p' - x q' (small angles), m/s^2, shape (..., N)."""
+    acc = _full_history("seat_acceleration", trajectory, ("body_acceleration",))["body_acceleration"]
+    check_range("seat_position", seat_position, "m", shape=(2,))
+    if np.shape(seat_position) != (2,):
+        raise ValueError(
+            f"seat_position = {short_repr(seat_position)} m has shape {np.shape(seat_position)}: expected (x, y)"
+        )
     x, y = seat_position
-    acc = trajectory.history["body_acceleration"]
+    setup = getattr(trajectory, "setup", None)
+    if setup is not None and is_concrete((seat_position, setup.vehicle.wheelbase, setup.vehicle.track_width)):
+        # on the body: within a wheelbase of the CG (any overhang) and a track width of the centre line
+        reach = float(np.max(setup.vehicle.wheelbase)), float(np.max(setup.vehicle.track_width))
+        if abs(float(x)) > reach[0] or abs(float(y)) > reach[1]:
+            raise ValueError(
+                f"seat_position = ({float(x):g}, {float(y):g}) m is outside the allowed range: |x| <= wheelbase = "
+                f"{reach[0]:g} m, |y| <= track_width = {reach[1]:g} m from the CG (a seat on the body)"
+            )
     return acc[..., 0, :] + y * acc[..., 1, :] - x * acc[..., 2, :]
 
 
@@ -980,7 +1099,7 @@ def summary_metrics(trajectory, dt: float, *, seat_position=(0.0, 0.0), window=N
     from hpsjax import metrics
     from hpsjax.simulation import summary_metrics as common
 
-    h = trajectory.history
+    h = _full_history("summary_metrics", trajectory, _SUMMARY_OUTPUTS)
     out = common(trajectory, dt, window=window)
     pitch = h["body_position"][..., 2, :]
     rates = h["body_velocity"]

@@ -21,8 +21,9 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from hpsjax._checks import check_positive
+from hpsjax._checks import check_allocation, check_flag, check_positive, check_real
 
 # ISO 2631-1:1997 Table A.2 / ISO 8041:2005, weighting Wk.
 _F1 = 0.4  # Hz, band-limiting high-pass corner
@@ -44,9 +45,11 @@ def _as_float(x: jax.typing.ArrayLike) -> jax.Array:
     return x
 
 
-def _as_signal(name: str, x: jax.typing.ArrayLike) -> jax.Array:
+def _as_signal(name: str, x: jax.typing.ArrayLike, unit: str = "(the signal's unit)") -> jax.Array:
     """`x` as a float array of shape (..., N), N >= 1 samples on the last axis (a shape is known even when traced,
-    so this is checked inside `jit` too): an empty or scalar signal has no RMS or peak."""
+    so this is checked inside `jit` too): an empty or scalar signal has no RMS or peak; text, `None`, booleans and
+    complex numbers are a `TypeError` naming `name`."""
+    check_real(name, x, unit)
     x = _as_float(x)
     if x.ndim == 0 or x.shape[-1] == 0:
         raise ValueError(f"{name} has shape {x.shape}: expected (..., N), N >= 1 samples on the last axis")
@@ -110,6 +113,7 @@ def wk_frequency_response(frequency_hz: jax.typing.ArrayLike) -> jax.Array:
         >>> [round(float(g), 3) for g in gain]  # ISO 2631-1 Table 3: 0.418, 0.482, 1.054, 0.132
         [0.418, 0.482, 1.054, 0.132]
     """
+    check_real("frequency_hz", frequency_hz, "Hz")
     f = _as_float(frequency_hz)
     s = 2j * jnp.pi * f
     response = jnp.ones_like(s)
@@ -160,13 +164,20 @@ def wk_weighted(
         Weighted acceleration a_w, m/s^2, shape `(..., N)`.
     """
     check_positive("dt", dt, "s", shape=())
-    a = _as_signal("acceleration", acceleration)
+    a = _as_signal("acceleration", acceleration, "m/s^2")
     n_samples = a.shape[-1]
+    if fft_length is not None and (isinstance(fft_length, bool) or not isinstance(fft_length, (int, np.integer))):
+        raise TypeError(f"fft_length = {fft_length!r} (samples) is not an integer: expected None or an integer >= 2N")
     length = _fft_length(n_samples) if fft_length is None else int(fft_length)
     if length < 2 * n_samples:
         raise ValueError(
             f"fft_length = {length} (samples) is outside the allowed range [{2 * n_samples}, inf) (samples)"
         )
+    # the padded records and their spectra (complex, half length) of every batch element, before XLA allocates them
+    batch = math.prod(a.shape[:-1])
+    check_allocation(
+        f"fft_length = {length} (samples) for {batch} record(s)", 8.0 * 3 * batch * length, "give a smaller fft_length"
+    )
     frequency = jnp.arange(length // 2 + 1, dtype=a.dtype) / (length * jnp.asarray(dt, dtype=a.dtype))
     spectrum = jnp.fft.rfft(a, n=length, axis=-1) * wk_frequency_response(frequency)
     return jnp.fft.irfft(spectrum, n=length, axis=-1)[..., :n_samples]
@@ -213,7 +224,7 @@ def wk_weighted_iir(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike
         Weighted acceleration a_w, m/s^2, shape `(..., N)`.
     """
     check_positive("dt", dt, "s", shape=())
-    a = _as_signal("acceleration", acceleration)
+    a = _as_signal("acceleration", acceleration, "m/s^2")
     step = jnp.asarray(dt, dtype=a.dtype)
     coefficients = [_bilinear_biquad(n, d, w, step) for n, d, w in _analog_sections()]
     b = jnp.stack([c[0] for c in coefficients])  # (4, 3)
@@ -278,7 +289,7 @@ def wk_weighted_rms(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike
     plain composition to rounding: tests/test_metrics.py).
     """
     check_positive("dt", dt, "s", shape=())
-    return _wk_weighted_rms(_as_signal("acceleration", acceleration), dt)
+    return _wk_weighted_rms(_as_signal("acceleration", acceleration, "m/s^2"), dt)
 
 
 @jax.custom_jvp
@@ -321,7 +332,8 @@ def vdv(acceleration: jax.typing.ArrayLike, dt: jax.typing.ArrayLike, weighted: 
         VDV, m/s^1.75, shape `(...)`.
     """
     check_positive("dt", dt, "s", shape=())
-    a = wk_weighted(acceleration, dt) if weighted else _as_signal("acceleration", acceleration)
+    check_flag("weighted", weighted)  # static: "no" or None would be read as a truth value
+    a = wk_weighted(acceleration, dt) if weighted else _as_signal("acceleration", acceleration, "m/s^2")
     return _safe_root(jnp.sum(a**4, axis=-1) * dt, 0.25)
 
 
@@ -380,7 +392,17 @@ def tyre_load_metrics(
         (-), each of shape `(...)`.
     """
     check_positive("static_tyre_force", static_tyre_force, "N")
-    force = _as_signal("tyre_force", tyre_force)
+    force = _as_signal("tyre_force", tyre_force, "N")
+    batch = force.shape[:-1]
+    try:
+        fits = np.broadcast_shapes(np.shape(static_tyre_force), batch) == batch
+    except ValueError:
+        fits = False
+    if not fits:  # a static load of another batch would broadcast the results to a shape of neither
+        raise ValueError(
+            f"static_tyre_force has shape {np.shape(static_tyre_force)}: expected a shape that broadcasts to the "
+            f"tyre force's batch shape {batch} (tyre_force has shape {force.shape}, time last)"
+        )
     static = jnp.asarray(static_tyre_force, dtype=force.dtype)
     dynamic_rms = rms(force - static[..., None])
     return {
@@ -405,7 +427,7 @@ def travel_metrics(compression: jax.typing.ArrayLike) -> dict[str, jax.Array]:
         Dict with `max_compression` (m), `max_extension` (m) and `rms_travel` (m), each of shape
         `(...)`.
     """
-    c = _as_signal("compression", compression)
+    c = _as_signal("compression", compression, "m")
     return {
         "max_compression": jnp.max(c, axis=-1),
         "max_extension": jnp.max(-c, axis=-1),

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -39,6 +40,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from hpsjax._checks import short_repr
 
 BATCH_AXIS = "batch"
+
+#: The most host devices `configure_cpu` sets up.
+MAX_HOST_DEVICES = 4096
 
 _DEVICE_FLAG = "--xla_force_host_platform_device_count"
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
@@ -60,14 +64,18 @@ def configure_cpu(devices: int | None = None, vector_width: int | None = None) -
 
     Raises:
         RuntimeError: if JAX's backends are already initialised (the flags would be ignored).
-        ValueError: for devices < 1 or a vector width other than 128, 256 or 512.
+        ValueError: for devices outside [1, MAX_HOST_DEVICES] or a vector width other than 128, 256 or 512.
+        TypeError: for devices that is not an integer.
     """
     from jax._src import xla_bridge
 
+    if devices is not None and (isinstance(devices, bool) or not isinstance(devices, (int, np.integer))):
+        raise TypeError(f"devices = {short_repr(devices)} is not an integer: expected None or an integer in [1, 4096]")
     devices = (os.cpu_count() or 1) if devices is None else int(devices)
-    if devices < 1:
-        raise ValueError(f"devices = {devices} is outside the allowed range [1, inf)")
-    if vector_width is not None and vector_width not in (128, 256, 512):
+    # XLA builds every host device at start-up: 4096 take a second, 100,000 did not start within a minute
+    if not 1 <= devices <= MAX_HOST_DEVICES:
+        raise ValueError(f"devices = {devices} is outside the allowed range [1, {MAX_HOST_DEVICES}]")
+    if vector_width is not None and (isinstance(vector_width, bool) or vector_width not in (128, 256, 512)):
         raise ValueError(f"vector_width = {vector_width!r} (bits) is not one of 128, 256, 512")
     flags = os.environ.get("XLA_FLAGS", "")
     wanted = {_DEVICE_FLAG: devices}
@@ -87,11 +95,29 @@ def configure_cpu(devices: int | None = None, vector_width: int | None = None) -
 def batch_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
     """A one-dimensional mesh named `batch` over `devices` (default: all devices of all processes)."""
     devices = jax.devices() if devices is None else list(devices)
+    if not devices:
+        raise ValueError("devices = []: a batch mesh needs at least one device")
+    other = next((d for d in devices if not isinstance(d, jax.Device)), None)
+    if other is not None:
+        raise TypeError(f"devices: {short_repr(other)} is not a jax.Device (take them from jax.devices())")
     return Mesh(np.asarray(devices), (BATCH_AXIS,))
+
+
+def _check_mesh(mesh: Any) -> None:
+    """`TypeError` unless `mesh` is a `jax.sharding.Mesh` with the one axis `batch` (`batch_mesh`)."""
+    if not isinstance(mesh, Mesh):
+        raise TypeError(f"mesh = {short_repr(mesh)} is not a jax.sharding.Mesh: build one with batch_mesh(devices)")
+    if tuple(mesh.axis_names) != (BATCH_AXIS,) or mesh.size < 1:
+        raise ValueError(
+            f"mesh has axes {tuple(mesh.axis_names)} of {mesh.size} device(s): expected the one axis "
+            f"{BATCH_AXIS!r} over at least one device (batch_mesh(devices))"
+        )
 
 
 def padded_size(n: int, n_devices: int) -> int:
     """The smallest multiple of `n_devices` that is >= n (n >= 1)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise TypeError(f"batch size n = {short_repr(n)} is not an integer: expected an integer >= 1")
     if n < 1:
         raise ValueError(f"batch size n = {n} is outside the allowed range [1, inf)")
     if isinstance(n_devices, bool) or not isinstance(n_devices, (int, np.integer)) or n_devices < 1:
@@ -104,8 +130,13 @@ def pad_batch(tree, n_devices: int):
 
     Repeating a real entry (not zeros) keeps the padding physical, so it cannot produce NaNs or slow paths.
     """
-    leaves = jax.tree_util.tree_leaves(tree)
-    n = leaves[0].shape[0]
+    sizes = _leading_sizes(tree)
+    if len(sizes) != 1:
+        raise ValueError(
+            f"the batch's leading sizes = {sorted(sizes)} (elements): every leaf needs the same leading axis "
+            "of B >= 1 elements"
+        )
+    n = sizes.pop()
     pad = padded_size(n, n_devices) - n
 
     def extend(x):
@@ -122,6 +153,7 @@ def shard_batch(tree, mesh: Mesh):
     devices (`jax.make_array_from_callback`), so the same call works in one process and under
     `jax.distributed` with the mesh spanning every process's devices.
     """
+    _check_mesh(mesh)
     sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
 
     def place(x):
@@ -148,8 +180,21 @@ def _leading_sizes(batched) -> set[int]:
     return {np.shape(leaf)[0] for leaf in leaves}
 
 
+def _check_in_axes(in_axes) -> None:
+    """`ValueError` unless `in_axes` is 0, None, or a sequence of them (the batch is the leading axis)."""
+    entries = (in_axes,) if in_axes is None or isinstance(in_axes, (int, np.integer)) else in_axes
+    if not isinstance(entries, (tuple, list)) or any(
+        a is not None and (isinstance(a, bool) or a != 0) for a in entries
+    ):
+        raise ValueError(
+            f"in_axes = {short_repr(in_axes)}: 0, None, or one entry per positional argument, each 0 or None (the "
+            "batch is the leading axis)"
+        )
+
+
 def _argument_axes(in_axes, n_args: int) -> tuple:
-    axes = (in_axes,) * n_args if in_axes in (0, None) else tuple(in_axes)
+    _check_in_axes(in_axes)
+    axes = (in_axes,) * n_args if in_axes is None or isinstance(in_axes, (int, np.integer)) else tuple(in_axes)
     if len(axes) != n_args or any(a not in (0, None) for a in axes):
         raise ValueError(
             f"in_axes = {in_axes!r}: 0, None, or one entry per positional argument ({n_args}), each 0 or None"
@@ -174,7 +219,11 @@ def vmap_in_chunks(fn: Callable, in_axes: int | None | Sequence[int | None] = 0,
         chunk: elements per chunk (>= 1), or None for the whole batch at once.
     """
     _check_chunk(chunk)
-    vmapped = jax.vmap(fn, in_axes=in_axes)
+    _check_in_axes(in_axes)
+    if not callable(fn):
+        raise TypeError(f"fn = {short_repr(fn)} is not callable: expected a function of one batch element")
+    axes = int(in_axes) if isinstance(in_axes, (int, np.integer)) else in_axes if in_axes is None else tuple(in_axes)
+    vmapped = jax.vmap(fn, in_axes=axes)
     if chunk is None:
         return vmapped
 
@@ -223,6 +272,7 @@ def batch_map(
         of the mesh's size (`pad_batch` pads a batch).
     """
     mesh = batch_mesh() if mesh is None else mesh
+    _check_mesh(mesh)
     mapped = vmap_in_chunks(fn, in_axes, chunk)
     if mesh.size == 1:
         return mapped
@@ -260,6 +310,7 @@ def sharded_vmap(fn: Callable, mesh: Mesh | None = None, chunk: int | None = Non
         `jax.experimental.multihost_utils.process_allgather`).
     """
     mesh = batch_mesh() if mesh is None else mesh
+    _check_mesh(mesh)
     sharding = NamedSharding(mesh, PartitionSpec(BATCH_AXIS))
     batched = jax.jit(batch_map(fn, mesh, chunk=chunk), in_shardings=sharding, out_shardings=sharding)
     several_processes = len({d.process_index for d in mesh.devices.flat}) > 1
@@ -292,6 +343,8 @@ def chunked_vmap(fn: Callable, chunk: int, *, progress: Callable[[int], None] | 
     if chunk is None:
         raise ValueError("chunk = None: chunked_vmap needs an integer chunk size in [1, inf)")
     _check_chunk(chunk)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress = {short_repr(progress)} is not callable: expected None or a function of a count")
     batched = jax.jit(jax.vmap(fn))
 
     def run(*args):
@@ -316,6 +369,7 @@ def chunked_vmap(fn: Callable, chunk: int, *, progress: Callable[[int], None] | 
 
 __all__ = [
     "BATCH_AXIS",
+    "MAX_HOST_DEVICES",
     "batch_map",
     "batch_mesh",
     "chunked_vmap",

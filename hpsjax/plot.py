@@ -11,6 +11,8 @@ import os
 
 import numpy as np
 
+from hpsjax._checks import short_repr
+
 # display unit and scale of design variables by the field they live in
 _FIELD_UNITS = {
     "accumulator_volumes": ("L", 1e3),
@@ -78,6 +80,14 @@ def variable_label(name: str, path: str | None = None) -> tuple[str, float]:
 
 def time_histories(t, series: dict, ylabel: str, title: str = "", path=None):
     """Several time histories on one axis: `series` maps a label to an array over `t` (s)."""
+    if not isinstance(series, dict):
+        raise TypeError(f"series = {short_repr(series)} is not a dict: expected {{label: values over t}}")
+    n = np.shape(t)
+    for label, y in series.items():
+        if np.shape(y) != n or len(n) != 1:
+            raise ValueError(
+                f"series[{label!r}] has shape {np.shape(y)}: expected the shape of t, {n} (one value per time, s)"
+            )
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 3.6))
     for label, y in series.items():
@@ -138,6 +148,13 @@ def landscape(summary: dict, title: str = "", path=None, paths: dict | None = No
 
 def load_distributions(samples: dict, title: str = "Distribution over sampled vehicle loads", path=None):
     """Histograms of per-load results with their mean and p95: `samples` maps a label to (values, unit)."""
+    if not isinstance(samples, dict) or not samples:
+        raise ValueError(f"samples = {short_repr(samples)}: expected a non-empty dict {{label: (values, unit)}}")
+    for label, entry in samples.items():
+        if not isinstance(entry, (tuple, list)) or len(entry) != 2 or not np.size(entry[0]):
+            raise ValueError(
+                f"samples[{label!r}] = {short_repr(entry)}: expected (values, unit) with at least one value"
+            )
     plt = pyplot()
     fig, axes = plt.subplots(1, len(samples), figsize=(5 * len(samples), 3.6))
     for ax, (label, (values, unit)) in zip(np.atleast_1d(axes), samples.items()):

@@ -248,6 +248,8 @@ def charge(strut: Strut, nominal_load, load=None) -> Charge:
         >>> [round(float(v) * 1e3, 3) for v in c.static_volumes]  # L: less than the design volumes
         [0.126, 0.209]
     """
+    if not isinstance(strut, Strut):
+        raise TypeError(f"strut = {strut!r:.60} is not an hpsjax.Strut")
     load = nominal_load if load is None else load
     volumes = jnp.asarray(strut.accumulator_volumes, dtype=float)
     p_nominal = static_pressure(strut, nominal_load)
@@ -432,7 +434,19 @@ def _orifice_network(strut: Strut, valves, p1, p2, displaced_flow):
 def branch_conductances(strut: Strut, valves):
     """Linear conductances of the strut's branches at the valve openings `valves` (..., 3), m^3/(s Pa):
     (G_1 of damper 1 || bypass 1, G_2d of damper 2 || bypass 2, G_3 of valve 3); see the module's equations."""
+    _check_valves(valves)
     return _branch_conductances(strut, jnp.asarray(valves, dtype=float))
+
+
+def _check_valves(valves) -> None:
+    """`ValueError` unless `valves` has the three openings (bypass 1, bypass 2, valve 3) on its last axis (a shape
+    is known when traced: indexing a shorter one would clamp and read another valve), each in [0, 1] when
+    concrete."""
+    if np.shape(valves)[-1:] != (3,):
+        raise ValueError(
+            f"valves has shape {np.shape(valves)}: expected (..., 3), the openings of bypass 1, bypass 2 and valve 3"
+        )
+    check_unit_interval("valves", valves)
 
 
 def series_conductance(g_a, g_b):
@@ -444,6 +458,8 @@ def equivalent_damping(strut: Strut, valves=None):
     """Equivalent linear wheel damping of the strut at the valve openings `valves` (default its passive setting),
     N s/m: c = A^2/(G_1 + G_2), with G_2 = G_3 G_2d/(G_3 + G_2d) the branch to accumulator 2 (slow motions, where
     the gas pressures stay equal; for the `orifice` law the dampers' values at the reference velocity)."""
+    if not isinstance(strut, Strut):
+        raise TypeError(f"strut = {strut!r:.60} is not an hpsjax.Strut")
     valves = strut.valve_commands() if valves is None else valves
     g1, g2d, g3 = branch_conductances(strut, valves)
     return strut.piston_area**2 / (g1 + _series(g3, g2d))

@@ -23,7 +23,9 @@ from helpers import BUMP, ROOT, edited
 from hpsjax.cli import main
 from hpsjax.config import ConfigError, load_config
 from hpsjax.config.errors import literal
-from hpsjax import control, design, full_vehicle, gas, manoeuvre, metrics, parallel, spring, tyre
+from hpsjax import control, design, full_vehicle, gas, integrate, manoeuvre, metrics, parallel, plot, spring, tyre
+from hpsjax import driver as driver_module
+from hpsjax import strut as strut_module
 from hpsjax import road as road_module
 from hpsjax.design import Bound, LoadDistribution, Variable, load_statistics, optimise, ride_study
 from hpsjax.driver import PreviewDriver
@@ -299,6 +301,36 @@ def _fixed_control(params):
 LANE_CHANGE_PATH = manoeuvre.double_lane_change_course().path
 LANE_CHANGE = manoeuvre.double_lane_change()
 RULE_JSON = control.rule_json(control.SwitchingRule())
+
+
+def _history(n: int = 10, body: int = 3, x: float = 0.0, **arrays) -> dict:
+    """A full vehicle's history of `n` samples (zeros; the CG's X at `x`), `body` body coordinates."""
+    planar = np.zeros((3, n))
+    planar[0] = x
+    base = {
+        "body_position": np.zeros((body, n)),
+        "body_acceleration": np.zeros((body, n)),
+        "planar_position": planar,
+        "yaw_rate": np.zeros(n),
+        "lateral_acceleration": np.zeros(n),
+        "steering_angle": np.zeros(n),
+    }
+    return base | arrays
+
+
+def _full_trajectory(**history):
+    """A full-vehicle `Trajectory` built by hand (no simulation: the metrics' checks come first)."""
+    from hpsjax.simulation import Trajectory
+
+    setup = full_vehicle.FullSetup(full_vehicle.FullVehicle(), Strut(), *([None] * 8), 10.0)
+    return Trajectory(_history(**history), None, setup)
+
+
+def _bare_trajectory(**history):
+    from hpsjax.simulation import Trajectory
+
+    return Trajectory(history, None, None)
+
 
 # (what is wrong, the call, the exception, a regular expression its message must match): each must be refused
 # before any tracing, naming the parameter (and its unit, range or expected shape)
@@ -729,6 +761,178 @@ API_CASES = {
         lambda: _fixed_control(control.parameters(QuarterCar(), 1e-3).replace(steering=jnp.full((10, 2), jnp.nan))),
         ValueError,
         r"steering = .*nan.* \(m/s\^2, m/s\^3\) is outside the allowed range",
+    ),
+    # metrics: signals and options of the wrong kind
+    "the RMS of text": (lambda: metrics.rms("abc"), TypeError, r"x = 'abc' is not a number"),
+    "the Wk RMS of a complex signal": (
+        lambda: metrics.wk_weighted_rms(jnp.ones(8) * 1j, 1e-3),
+        TypeError,
+        r"acceleration = .* is not a number: expected real values \(dtype complex128 given\) m/s\^2",
+    ),
+    "a VDV weighted 'no'": (
+        lambda: metrics.vdv(jnp.ones(8), 1e-3, weighted="no"),
+        TypeError,
+        r"weighted = 'no' is not a boolean: expected True or False",
+    ),
+    "an FFT length of 300.7": (
+        lambda: metrics.wk_weighted(jnp.ones(100), 1e-3, fft_length=300.7),
+        TypeError,
+        r"fft_length = 300.7 \(samples\) is not an integer",
+    ),
+    "an FFT length larger than the machine": (
+        lambda: metrics.wk_weighted(jnp.ones(100), 1e-3, fft_length=10**12),
+        ValueError,
+        r"fft_length = 1000000000000 \(samples\) for 1 record\(s\) needs .* GiB, more than this machine's",
+    ),
+    "a static tyre load of another batch": (
+        lambda: metrics.tyre_load_metrics(jnp.ones(10), jnp.ones(3)),
+        ValueError,
+        r"static_tyre_force has shape \(3,\): expected a shape that broadcasts to the tyre force's batch shape \(\)",
+    ),
+    # batches and meshes
+    "a batch map on a mesh named by text": (
+        lambda: parallel.batch_map(lambda x: x, mesh="cpu"),
+        TypeError,
+        r"mesh = 'cpu' is not a jax.sharding.Mesh",
+    ),
+    "a mesh of no devices": (lambda: parallel.batch_mesh([]), ValueError, r"devices = \[\]: a batch mesh needs"),
+    "a padded batch of two sizes": (
+        lambda: parallel.pad_batch((jnp.ones(3), jnp.ones(4)), 2),
+        ValueError,
+        r"the batch's leading sizes = \[3, 4\] \(elements\)",
+    ),
+    "a sharded batch of a scalar": (
+        lambda: parallel.sharded_vmap(lambda x: 2 * x)(jnp.float64(3.0)),
+        ValueError,
+        r"a mapped argument is a scalar",
+    ),
+    "a chunked batch mapped along axis 1": (
+        lambda: parallel.batch_map(lambda x: x, in_axes=1, chunk=2),
+        ValueError,
+        r"in_axes = 1: 0, None, or one entry per positional argument",
+    ),
+    "a batch of 1.5 elements": (
+        lambda: parallel.padded_size(1.5, 2),
+        TypeError,
+        r"batch size n = 1.5 is not an integer",
+    ),
+    "100,000 host devices": (
+        lambda: parallel.configure_cpu(100_000),
+        ValueError,
+        r"devices = 100000 is outside the allowed range \[1, 4096\]",
+    ),
+    # the driver and the integrator, called directly
+    "a driver steering along no path": (
+        lambda: driver_module.steering_angle(PreviewDriver(), None, 0.0, 0.0, 0.0, 0.0, 0.0, 10.0),
+        TypeError,
+        r"path = None is not a path: expected one with lateral_error\(x, y\)",
+    ),
+    "a driver at standstill": (
+        lambda: driver_module.steering_angle(PreviewDriver(), LANE_CHANGE_PATH, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        ValueError,
+        r"speed = 0.0 m/s is outside the allowed range \(0, inf\) m/s",
+    ),
+    "a driver of a dict": (
+        lambda: driver_module.predicted_point({"gain": 1.0}, 0.0, 0.0, 0.0, 0.0, 0.0, 10.0),
+        TypeError,
+        r"driver = \{'gain': 1.0\} is not a driver: expected an hpsjax.driver.PreviewDriver",
+    ),
+    "a driver without a lag in its state rate": (
+        lambda: driver_module.state_rate(PreviewDriver(lag_time=0.0), 0.0, LANE_CHANGE_PATH, 0, 0, 0, 0, 0, 10.0),
+        ValueError,
+        r"lag_time = 0.0 s is outside the allowed range",
+    ),
+    "an RK4 rate of another shape": (
+        lambda: integrate.rk4_step(lambda y, u: jnp.ones((3, 2)), jnp.ones(2), 0.1, None, None, None),
+        ValueError,
+        r"rk4_step: the rate k1 has a leaf of shape \(3, 2\): expected the state's \(2,\)",
+    ),
+    "an RK4 step of NaN": (
+        lambda: integrate.rk4_step(lambda y, u: -y, jnp.ones(2), np.nan, None, None, None),
+        ValueError,
+        r"dt = nan s is outside the allowed range",
+    ),
+    # the full vehicle's metrics of other trajectories, or of histories without what they read
+    "full-vehicle metrics of a quarter car's history": (
+        lambda: full_vehicle.summary_metrics(_bare_trajectory(**_history(body=1)), 1e-3),
+        TypeError,
+        r"summary_metrics: the trajectory is of a vehicle of 1 body coordinate\(s\), not of a full vehicle",
+    ),
+    "per-corner metrics without the tyre forces": (
+        lambda: full_vehicle.per_corner_metrics(_bare_trajectory(compression=np.zeros((4, 10)))),
+        ValueError,
+        r"per_corner_metrics: the trajectory lacks the outputs \['tyre_force', 'gas_pressure', 'gas_temperature'\]",
+    ),
+    "the seat of a roll plane": (
+        lambda: full_vehicle.seat_acceleration(_bare_trajectory(body_acceleration=np.zeros((2, 10))), (0.5, 0.2)),
+        TypeError,
+        r"seat_acceleration: the trajectory is of a vehicle of 2 body coordinate\(s\)",
+    ),
+    "a seat 100 m ahead of the CG": (
+        lambda: full_vehicle.seat_acceleration(_full_trajectory(), (100.0, 0.0)),
+        ValueError,
+        r"seat_position = \(100, 0\) m is outside the allowed range: \|x\| <= wheelbase = 2.794 m",
+    ),
+    "a seat of NaN": (
+        lambda: full_vehicle.seat_acceleration(_full_trajectory(), (np.nan, 0.0)),
+        ValueError,
+        r"seat_position = nan m is outside the allowed range",
+    ),
+    "course metrics of a path": (
+        lambda: full_vehicle.course_metrics(_full_trajectory(), LANE_CHANGE_PATH),
+        TypeError,
+        r"course = Path\(.* is not an hpsjax.manoeuvre.Course",
+    ),
+    "a run that never reaches the course": (
+        lambda: full_vehicle.course_metrics(_full_trajectory(x=-50.0), manoeuvre.double_lane_change_course()),
+        ValueError,
+        r"trajectory: the CG's X ranges over \[-50, -50\] m and never comes onto the course, \[0, 110\] m",
+    ),
+    "a circle's acceleration range that selects no sample": (
+        lambda: full_vehicle.circle_metrics(
+            _full_trajectory(), manoeuvre.SteadyStateCircle(), 1e-3, lateral_acceleration_range=(50.0, 60.0)
+        ),
+        ValueError,
+        r"lateral_acceleration_range = \(50, 60\) m/s\^2 with start_time = 0 s selects 0 sample\(s\)",
+    ),
+    "a circle's acceleration range reversed": (
+        lambda: full_vehicle.circle_metrics(
+            _full_trajectory(), manoeuvre.SteadyStateCircle(), 1e-3, lateral_acceleration_range=(5.0, 1.0)
+        ),
+        ValueError,
+        r"lateral_acceleration_range = \(5.0, 1.0\) m/s\^2 is outside the allowed range",
+    ),
+    "a circle at dt = 0": (
+        lambda: full_vehicle.circle_metrics(_full_trajectory(), manoeuvre.SteadyStateCircle(), 0.0),
+        ValueError,
+        r"dt = 0.0 s is outside the allowed range",
+    ),
+    "a lane change as the circle": (
+        lambda: full_vehicle.circle_metrics(_full_trajectory(), manoeuvre.double_lane_change_course(), 1e-3),
+        TypeError,
+        r"circle = Course\(.* is not an hpsjax.manoeuvre.SteadyStateCircle",
+    ),
+    # the strut's own functions
+    "equivalent damping at two valve openings": (
+        lambda: strut_module.equivalent_damping(Strut(), jnp.ones(2)),
+        ValueError,
+        r"valves has shape \(2,\): expected \(..., 3\)",
+    ),
+    "a charge of no strut": (
+        lambda: strut_module.charge(None, 5000.0),
+        TypeError,
+        r"strut = None is not an hpsjax.Strut",
+    ),
+    # figures
+    "time histories of two lengths": (
+        lambda: plot.time_histories([0.0, 1.0, 2.0], {"x": [1.0, 2.0]}, "y"),
+        ValueError,
+        r"series\['x'\] has shape \(2,\): expected the shape of t, \(3,\)",
+    ),
+    "load distributions of no values": (
+        lambda: plot.load_distributions({"metric": ([], "m/s^2")}),
+        ValueError,
+        r"samples\['metric'\] = .*: expected \(values, unit\) with at least one value",
     ),
 }
 
