@@ -129,7 +129,7 @@ def test_a_roll_plane_study_warns_of_rolling_beyond_the_small_angle_limit():
     point = study.box.centre()
     _, aux = jax.jit(study.evaluate)(point)
     roll = float(aux["peak_body_angle"][0])
-    assert roll > runner.ENVELOPE_BODY_ANGLE
+    assert roll > diagnostics.ENVELOPE_BODY_ANGLE
     (sentence,) = [w for w in diagnostics.run_warnings(study, point, aux) if "rolled" in w]
     assert f"({roll:.3g} rad)" in sentence and "near rollover" in sentence
     assert sentence in design.design_warnings(study, point, aux)
