@@ -121,29 +121,22 @@ def _envelope_sentences(a: dict) -> list[str]:
     def extreme(key, reduce):
         return float(reduce(a[key])) if key in a else math.nan
 
-    peak_p, low_p = extreme("peak_gas_pressure_per_strut", np.max), extreme("min_gas_pressure_per_strut", np.min)
-    peak_t = extreme("peak_gas_temperature_per_strut", np.max)
-    low_t = extreme("min_gas_temperature_per_strut", np.min)
-    if peak_p > ENVELOPE_PRESSURE[1]:
-        out.append(
-            f"the gas pressure reached {peak_p / 1e6:.4g} MPa, above the {ENVELOPE_PRESSURE[1] / 1e6:g} "
-            "MPa to which the gas models are validated: the results there are extrapolated"
-        )
-    if low_p < ENVELOPE_PRESSURE[0]:
-        out.append(
-            f"the gas pressure fell to {low_p / 1e6:.4g} MPa, below the {ENVELOPE_PRESSURE[0] / 1e6:g} "
-            "MPa to which the gas models are validated"
-        )
-    if peak_t > ENVELOPE_TEMPERATURE[1]:
-        out.append(
-            f"the gas temperature reached {peak_t:.4g} K, above the {ENVELOPE_TEMPERATURE[1]:g} K to "
-            "which the gas models are validated: the results there are extrapolated"
-        )
-    if low_t < ENVELOPE_TEMPERATURE[0]:
-        out.append(
-            f"the gas temperature fell to {low_t:.4g} K, below the {ENVELOPE_TEMPERATURE[0]:g} K to "
-            "which the gas models are validated"
-        )
+    for quantity, (lower, upper), scale, unit in (
+        ("pressure", ENVELOPE_PRESSURE, 1e6, "MPa"),
+        ("temperature", ENVELOPE_TEMPERATURE, 1.0, "K"),
+    ):
+        peak = extreme(f"peak_gas_{quantity}_per_strut", np.max)
+        low = extreme(f"min_gas_{quantity}_per_strut", np.min)
+        if peak > upper:
+            out.append(
+                f"the gas {quantity} reached {peak / scale:.4g} {unit}, above the {upper / scale:g} {unit} to "
+                "which the gas models are validated: the results there are extrapolated"
+            )
+        if low < lower:
+            out.append(
+                f"the gas {quantity} fell to {low / scale:.4g} {unit}, below the {lower / scale:g} {unit} to "
+                "which the gas models are validated"
+            )
     return out
 
 
