@@ -12,7 +12,6 @@ acceleration.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import jax
@@ -22,7 +21,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 from hpsjax import _scripts as scripts  # noqa: E402
-from hpsjax._files import atomic_write_text  # noqa: E402
+from hpsjax._files import atomic_write_text, json_text  # noqa: E402
 from hpsjax.driver import PreviewDriver, state_rate  # noqa: E402
 from hpsjax.manoeuvre import double_lane_change_course, obstacle_avoidance_course  # noqa: E402
 from hpsjax.tyre import default_tyre, slip_angle_rate  # noqa: E402
@@ -108,7 +107,7 @@ def main(argv=None) -> int:
                 f"{row['peak_lateral_acceleration_g']:>6.2f}"
             )
     if args.json:
-        atomic_write_text(args.json, json.dumps({"driver": vars(args), "rows": rows}, indent=2))
+        atomic_write_text(args.json, json_text({"driver": vars(args), "rows": rows}, indent=2))
     return 0
 
 

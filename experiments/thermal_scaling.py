@@ -15,7 +15,6 @@ settings); otherwise 10 s and 40 steps. Accumulator 1 and damper 1 are held at `
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import jax
 
 from hpsjax import _scripts as scripts
 from hpsjax import design
-from hpsjax._files import atomic_write_text
+from hpsjax._files import atomic_write_text, json_text
 from hpsjax.gas import GasModel
 from hpsjax.strut import Strut
 
@@ -87,7 +86,7 @@ def main(argv=None) -> int:
         )
     print(f"wall time {out['wall_time_s']:.0f} s")
     if args.json:
-        atomic_write_text(args.json, json.dumps(out, indent=1))
+        atomic_write_text(args.json, json_text(out))
     return 0
 
 

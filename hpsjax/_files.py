@@ -12,6 +12,8 @@ Used by the `hpsjax` command line (`hpsjax.config`) and by the scripts in `optim
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import signal
 import tempfile
@@ -158,3 +160,21 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 
 
 __all__ = ["atomic_write", "atomic_write_text", "existing_folder", "remove_temporaries", "write_together"]
+
+
+def _finite_or_null(value):
+    """`value` with every non-finite float (NaN, +-inf, also NumPy's) replaced by None, recursively."""
+    if isinstance(value, dict):
+        return {k: _finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_null(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def json_text(data, indent: int = 1) -> str:
+    """`data` as standard JSON text: a NaN or an infinity (a diverged load of a Monte Carlo, a grid point) is
+    written as null, which every JSON reader takes, not as Python's `NaN`, which none of them do; the warnings
+    written beside it say what diverged."""
+    return json.dumps(_finite_or_null(data), indent=indent, allow_nan=False) + "\n"

@@ -5,14 +5,13 @@ one-line errors, atomic JSON and figure outputs. No physics here; the scripts ch
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from hpsjax._files import atomic_write, existing_folder
+from hpsjax._files import atomic_write, existing_folder, json_text
 
 
 class ScriptError(Exception):
@@ -126,7 +125,7 @@ def _same(a: Path, b: Path) -> bool:
 
 def write_json(path: Path | None, data: dict) -> None:
     """Write `data` atomically to `path` (temporary file + rename), or to stdout when `path` is None."""
-    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    text = json_text(data)
     if path is None:
         sys.stdout.write(text)
         return

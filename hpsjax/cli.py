@@ -182,12 +182,10 @@ def _save_png(fig, temporary) -> None:
 
 
 def _optimise(args: argparse.Namespace) -> int:
-    import json
-
     import numpy as np
 
     from hpsjax import design, plot
-    from hpsjax._files import write_together
+    from hpsjax._files import json_text, write_together
     from hpsjax.config import ConfigError
     from hpsjax.config.design import load_design
     from hpsjax.config.errors import cut
@@ -284,7 +282,7 @@ def _optimise(args: argparse.Namespace) -> int:
             )
     writers = {path: functools.partial(_save_png, fig) for path, fig in figures.items()}
     if json_path is not None:
-        text = json.dumps(payload, indent=1) + "\n"
+        text = json_text(payload)
         writers[json_path] = lambda temporary: temporary.write_text(text, encoding="utf-8")
     try:
         write_together(writers)

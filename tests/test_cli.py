@@ -730,3 +730,22 @@ def test_a_failed_write_removes_the_folders_it_made(tmp_path):
     with pytest.raises(OSError):
         write_together({tmp_path / "a" / "b" / "o.json": lambda t: t.write_text("{}"), tmp_path / "c" / "o.png": fail})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_json_outputs_write_non_finite_values_as_null(tmp_path, capsys):
+    """A diverged load of a Monte Carlo (NaN) or an overflowed objective (inf) in `hpsjax optimise`'s and the
+    scripts' JSON: standard JSON (null), which every reader takes; before, the command wrote Python's `NaN` and
+    the scripts stopped with a traceback (`allow_nan=False`) after the whole run."""
+    import math
+
+    from hpsjax._files import json_text
+    from hpsjax._scripts import write_json
+
+    data = {"metric": [0.5, float("nan"), np.float64(np.inf)], "best": -math.inf, "nested": {"x": (1.0, math.nan)}}
+    expected = {"metric": [0.5, None, None], "best": None, "nested": {"x": [1.0, None]}}
+    assert json.loads(json_text(data)) == expected
+    out = tmp_path / "out.json"
+    write_json(out, data)
+    assert json.loads(out.read_text()) == expected
+    write_json(None, {"a": math.nan})
+    assert json.loads(capsys.readouterr().out) == {"a": None}
